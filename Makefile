@@ -1,0 +1,46 @@
+# The two commands of the README: `make demo` and `make test`. Each creates or refreshes .venv from the
+# pinned lock by itself (a second run skips the install when nothing changed).
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PACKAGES := ros_ws/src/hopper_core
+PACKAGE_FILES := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
+
+.PHONY: demo test bench lint urdf lock clean venv
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt $(PACKAGE_FILES)
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo "installing pinned requirements into $(VENV)"
+	$(PIP) install -r requirements.txt
+	$(PIP) install --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m hopper_core.demo
+
+test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q tests
+
+bench: $(STAMP)
+	$(PY) bench/bench_core.py
+
+lint: $(STAMP)
+	$(PY) -m ruff check .
+
+urdf: $(STAMP)
+	$(PY) -m hopper_core.model
+
+# Regenerate the full lock from requirements.in in a scratch venv.
+lock:
+	rm -rf /tmp/hopper-lock-venv && $(PYTHON) -m venv /tmp/hopper-lock-venv
+	/tmp/hopper-lock-venv/bin/pip install -q -r requirements.in
+	/tmp/hopper-lock-venv/bin/python tools/freeze_lock.py > requirements.txt
+
+clean:
+	rm -rf $(VENV) build install log

@@ -1,0 +1,155 @@
+"""Raibert's three-part hopping controller: foot placement, stance attitude servo, thrust for height.
+
+Pure Python and numpy; it sees only sensor data (:class:`~hopper_core.types.Observation`) and never the
+spring force. The scheduled gains (:class:`~hopper_core.gains.Gains`) can be swapped at any tick.
+
+Sign conventions (REP-103): roll about x, pitch about y, both positive by the right-hand rule. With the hip
+at zero the leg points along -z of the body. The leg's direction in the world is the body's attitude
+composed with the hip angles, so while the foot is planted a hip rotation turns the body the other way.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hopper_core.gains import HAND_TUNED, Gains
+from hopper_core.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.phase import APEX, BOTTOM, Phase, PhaseConfig, PhaseDetector
+from hopper_core.types import JointCommand, Observation
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Everything the controller uses besides the scheduled gains (SI units)."""
+
+    desired_velocity: tuple[float, float] = (0.0, 0.0)  # m/s, world x and y
+    target_apex_height: float = 0.75  # m, body height at the top of flight (foot clearance ~0.12 m)
+    kp_flight: float = 20.0  # 1/s, flight hip servo: hip speed per rad of hip angle error
+    kd_flight: float = 0.0  # 1, flight hip servo: hip speed per rad/s of hip speed
+    nominal_thrust: float = 40.0  # N, stance thrust before any height feedback
+    height_kp: float = 200.0  # N per m of apex height error (last apex)
+    height_ki: float = 100.0  # N per m of apex height error, summed over apexes
+    max_speed_error: float = 0.5  # m/s, speed error the foot placement acts on at most (per axis)
+    foot_reach: float = 0.8  # most horizontal foot offset, as a fraction of the leg length
+    hip_margin: float = 0.05  # rad kept clear of the hip joint limits
+    # robot constants the controller needs (read from HopperParams by from_robot)
+    leg_length: float = DEFAULT_PARAMS.leg_length  # m, hip to foot centre at full extension
+    hip_limit: float = DEFAULT_PARAMS.hip_limit  # rad
+    hip_velocity_limit: float = DEFAULT_PARAMS.hip_velocity_limit  # rad/s
+    thrust_limit: float = DEFAULT_PARAMS.thrust_limit  # N
+    stance_time_guess: float = DEFAULT_PARAMS.nominal_stance_time  # s, until the first stance is measured
+    phase: PhaseConfig = field(default_factory=PhaseConfig)
+
+    @classmethod
+    def from_robot(cls, robot: HopperParams, **overrides: object) -> ControllerParams:
+        """Controller parameters whose robot constants match ``robot``."""
+        return cls(
+            leg_length=robot.leg_length,
+            hip_limit=robot.hip_limit,
+            hip_velocity_limit=robot.hip_velocity_limit,
+            thrust_limit=robot.thrust_limit,
+            stance_time_guess=robot.nominal_stance_time,
+            **overrides,  # type: ignore[arg-type]
+        )
+
+
+def foot_placement(
+    velocity: np.ndarray, desired_velocity: np.ndarray, stance_time: float, k_foot: float, max_error: float
+) -> np.ndarray:
+    """Raibert's foot target relative to the hip, world x and y (m): the neutral point plus a speed correction.
+
+    The speed error is clipped to +-``max_error`` so a large step in the speed command accelerates the robot
+    over several bounds instead of tipping it in one.
+    """
+    error = np.clip(velocity - desired_velocity, -max_error, max_error)
+    return velocity * stance_time / 2 + k_foot * error
+
+
+def hip_angles_for_foot(
+    foot_xy: np.ndarray, leg_length: float, body_rotation: np.ndarray, reach: float
+) -> tuple[float, float]:
+    """Hip (roll, pitch) that put the foot at ``foot_xy`` (world, relative to the hip) for a leg this long.
+
+    The offset is clipped to ``reach * leg_length`` so the arcsine's argument stays in [-1, 1].
+    """
+    limit = reach * leg_length
+    norm = float(np.hypot(foot_xy[0], foot_xy[1]))
+    if norm > limit:
+        foot_xy = foot_xy * (limit / norm)
+    x, y = float(foot_xy[0]), float(foot_xy[1])
+    down = math.sqrt(max(leg_length**2 - x * x - y * y, 0.0))
+    direction_world = np.array([x, y, -down]) / leg_length
+    d = body_rotation.T @ direction_world  # leg direction in the body frame
+    # body-frame leg direction for hip angles (a, b): (-sin b, cos b sin a, -cos b cos a)
+    pitch = math.asin(max(-1.0, min(1.0, -float(d[0]))))
+    roll = math.atan2(float(d[1]), -float(d[2]))
+    return roll, pitch
+
+
+def attitude_servo(attitude: np.ndarray, rate: np.ndarray, gains: Gains) -> np.ndarray:
+    """Stance hip speeds (roll, pitch) that turn the body upright: the planted leg is the lever."""
+    return gains.kp_att * attitude + gains.kd_att * rate
+
+
+class RaibertController:
+    """State + gains in, joint commands out, at one control tick per :meth:`step`."""
+
+    def __init__(self, params: ControllerParams | None = None, gains: Gains = HAND_TUNED) -> None:
+        self.params = params if params is not None else ControllerParams()
+        self.gains = gains
+        self.detector = PhaseDetector(self.params.phase)
+        self.reset()
+
+    def reset(self, time: float = 0.0) -> None:
+        """Forget the gait history (call at every episode start)."""
+        self.detector.reset(time)
+        self.stance_time = self.params.stance_time_guess
+        self.height_error_sum = 0.0
+        self.thrust = self.params.nominal_thrust
+        self.last_apex_height: float | None = None
+
+    def set_gains(self, gains: Gains) -> None:
+        self.gains = gains
+
+    @property
+    def phase(self) -> Phase:
+        return self.detector.phase
+
+    def step(self, obs: Observation) -> tuple[JointCommand, set[str]]:
+        """The command for this tick and the gait events this observation revealed."""
+        p = self.params
+        q, qd = obs.joint_positions, obs.joint_velocities
+        events = self.detector.update(obs.time, float(q[2]), float(qd[2]), float(obs.linear_velocity[2]))
+        if APEX in events:
+            self._regulate_height(float(obs.position[2]))
+        if self.detector.last_stance_duration is not None:
+            self.stance_time = self.detector.last_stance_duration
+        rotation = obs.rotation
+        if self.detector.phase is Phase.FLIGHT:
+            foot = foot_placement(
+                obs.linear_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
+                p.max_speed_error,
+            )
+            lim = p.hip_limit - p.hip_margin
+            target = np.clip(hip_angles_for_foot(foot, p.leg_length - float(q[2]), rotation, p.foot_reach), -lim, lim)
+            hip_velocity = p.kp_flight * (target - q[:2]) - p.kd_flight * qd[:2]
+            thrust = 0.0
+        else:
+            roll, pitch, _ = obs.roll_pitch_yaw
+            body_rate = rotation.T @ obs.angular_velocity
+            hip_velocity = attitude_servo(np.array([roll, pitch]), body_rate[:2], self.gains)
+            thrust = self.thrust if (BOTTOM in events or self.detector._bottomed) else 0.0
+        v = p.hip_velocity_limit
+        hip_velocity = np.clip(hip_velocity, -v, v)
+        return JointCommand(float(hip_velocity[0]), float(hip_velocity[1]), thrust), events
+
+    def _regulate_height(self, apex_height: float) -> None:
+        p = self.params
+        error = p.target_apex_height - apex_height
+        self.last_apex_height = apex_height
+        self.height_error_sum += error
+        thrust = p.nominal_thrust + p.height_kp * error + p.height_ki * self.height_error_sum
+        self.thrust = min(p.thrust_limit, max(0.0, thrust))

@@ -1,0 +1,82 @@
+"""Seeded initial conditions and the fixed training and test sets.
+
+An episode starts with the robot held still in the air, the leg fully extended and aligned with the body
+(hip angles zero), then released. What varies is the body attitude, the drop height and, optionally, a
+horizontal velocity. Roll and pitch are drawn from N(0, (2 pi / 20)^2) as in the original code (sd 18 deg)
+and clipped to +- ``MAX_TILT`` each; beyond that the body starts close to the fall limit and the case says
+more about the clip than about the controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+TILT_SD = 2 * math.pi / 20  # rad (18 deg), sd of the initial roll and of the initial pitch
+MAX_TILT = math.radians(40.0)  # rad, clip of each of roll and pitch
+DROP_RANGE = (0.15, 0.3)  # m, foot clearance above the ground at release, uniform
+SPEED_SD = 0.3  # m/s, sd of each horizontal velocity component when velocities are drawn
+
+TRAIN_SEED = 20_240_501
+TEST_SEED = 20_240_502
+N_TRAIN = 10  # the report: 10 initial conditions x 10 random controllers = 100 x 10 ... see docs
+N_TEST = 30  # the report's test set size
+
+
+@dataclass(frozen=True)
+class InitialCondition:
+    """Where and how the robot is released (angles rad, heights m, speeds m/s)."""
+
+    roll: float = 0.0
+    pitch: float = 0.0
+    drop_height: float = 0.1  # foot clearance above the ground
+    vx: float = 0.0
+    vy: float = 0.0
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("roll", "pitch", "drop_height", "vx", "vy", "yaw"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"initial condition {name} must be finite, got {getattr(self, name)!r}")
+        if self.drop_height < 0:
+            raise ValueError(f"initial condition drop_height must be >= 0, got {self.drop_height!r}")
+        if abs(self.roll) >= math.pi / 2 or abs(self.pitch) >= math.pi / 2:
+            raise ValueError("initial roll and pitch must lie within +-90 deg")
+
+    @property
+    def tilt(self) -> float:
+        """Angle of the body z axis from vertical, rad."""
+        return math.acos(math.cos(self.roll) * math.cos(self.pitch))
+
+
+def sample_initial_conditions(
+    n: int,
+    seed: int,
+    tilt_sd: float = TILT_SD,
+    max_tilt: float = MAX_TILT,
+    drop_range: tuple[float, float] = DROP_RANGE,
+    speed_sd: float = 0.0,
+) -> list[InitialCondition]:
+    """``n`` initial conditions drawn from a generator seeded with ``seed`` (same seed, same list)."""
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    rng = np.random.default_rng(seed)
+    tilts = np.clip(rng.normal(0.0, tilt_sd, size=(n, 2)), -max_tilt, max_tilt)
+    drops = rng.uniform(drop_range[0], drop_range[1], size=n)
+    speeds = rng.normal(0.0, speed_sd, size=(n, 2)) if speed_sd > 0 else np.zeros((n, 2))
+    return [
+        InitialCondition(roll=float(r), pitch=float(p), drop_height=float(h), vx=float(vx), vy=float(vy))
+        for (r, p), h, (vx, vy) in zip(tilts, drops, speeds, strict=True)
+    ]
+
+
+def training_set(n: int = N_TRAIN) -> list[InitialCondition]:
+    """The fixed training conditions."""
+    return sample_initial_conditions(n, TRAIN_SEED)
+
+
+def test_set() -> list[InitialCondition]:
+    """The fixed 30 test conditions, disjoint from the training set."""
+    return sample_initial_conditions(N_TEST, TEST_SEED)

@@ -1,0 +1,236 @@
+"""PyBullet simulation of the hopper: rigid bodies, a real leg spring, velocity-servo hips.
+
+Each physics step (1 kHz by default) the leg's prismatic joint gets the force of a spring-damper plus the
+controller's thrust; the controller never sees or sets the spring force. The hips are velocity servos with
+a torque limit (PyBullet's joint motor), which is how the report's controller commands them. All default
+joint motors are switched off at load, so nothing else acts on the joints.
+
+Determinism: every :meth:`HopperSim.reset` rebuilds the world from scratch, so the same initial condition
+and the same command sequence give the same trajectory bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pybullet
+
+from hopper_core.initial_conditions import InitialCondition
+from hopper_core.model import JOINT_NAMES, render_urdf, shipped_urdf_path
+from hopper_core.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.types import SAFE_COMMAND, JointCommand, Observation, quaternion_to_rpy, rpy_to_quaternion
+
+RUNTIME_PARAMS = frozenset(
+    {
+        "spring_stiffness", "spring_damping", "spring_preload", "thrust_limit", "hip_torque_limit",
+        "hip_velocity_limit", "foot_friction", "imu_roll_bias", "imu_pitch_bias", "fall_tilt",
+    }
+)
+"""Parameters that may change while the robot runs; they act from the next physics step on."""
+
+_URDF_FIELDS = frozenset(f.name for f in fields(HopperParams)) - RUNTIME_PARAMS - {"gravity", "physics_rate_hz"}
+
+
+class _Client:
+    """PyBullet's module functions bound to one physics server (a cheaper BulletClient)."""
+
+    def __init__(self, cid: int) -> None:
+        self.cid = cid
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - forwards to pybullet
+        fn = getattr(pybullet, name)
+
+        def call(*args, **kwargs):  # noqa: ANN202
+            return fn(*args, physicsClientId=self.cid, **kwargs)
+
+        setattr(self, name, call)  # bind once; later lookups skip __getattr__
+        return call
+
+
+class HopperSim:
+    """One hopper on a flat ground plane in its own PyBullet world."""
+
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, gui: bool = False) -> None:
+        params.validate()
+        self.params = params
+        self._cid = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
+        if self._cid < 0:
+            raise RuntimeError("could not start PyBullet" + (" with a GUI (is there a display?)" if gui else ""))
+        self._client = _Client(self._cid)
+        self._tmpdir: tempfile.TemporaryDirectory[str] | None = None
+        self._urdf_path = self._urdf_for(params)
+        self.robot = -1
+        self.ground = -1
+        self.steps = 0
+        self._shin = JOINT_NAMES.index("leg")
+        self._command = SAFE_COMMAND
+        self.reset(InitialCondition())
+
+    # --- lifecycle ---
+    def _urdf_for(self, params: HopperParams) -> str:
+        shipped = shipped_urdf_path()
+        text = render_urdf(params)
+        if shipped.exists() and shipped.read_text() == text:
+            return str(shipped)
+        if self._tmpdir is None:
+            self._tmpdir = tempfile.TemporaryDirectory(prefix="hopper_urdf_")
+        path = Path(self._tmpdir.name) / "hopper.urdf"
+        path.write_text(text)
+        return str(path)
+
+    def close(self) -> None:
+        """Disconnect from PyBullet and remove temporary files."""
+        if self._client is not None:
+            pybullet.disconnect(physicsClientId=self._cid)
+            self._client = None
+        if self._tmpdir is not None:
+            self._tmpdir.cleanup()
+            self._tmpdir = None
+
+    def __enter__(self) -> HopperSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def reset(self, ic: InitialCondition) -> Observation:
+        """Rebuild the world and release the robot as ``ic`` says; returns the first observation."""
+        c = self._client
+        p = self.params
+        c.resetSimulation()
+        c.setPhysicsEngineParameter(fixedTimeStep=p.time_step, numSolverIterations=50, deterministicOverlappingPairs=1)
+        c.setGravity(0, 0, -p.gravity)
+        plane = c.createCollisionShape(pybullet.GEOM_PLANE)
+        self.ground = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
+        orientation = rpy_to_quaternion(ic.roll, ic.pitch, ic.yaw)
+        base_z = ic.drop_height + p.foot_radius + p.leg_length * math.cos(ic.roll) * math.cos(ic.pitch)
+        self.robot = c.loadURDF(
+            self._urdf_path, [0, 0, base_z], orientation.tolist(), flags=pybullet.URDF_USE_INERTIA_FROM_FILE
+        )
+        names = tuple(c.getJointInfo(self.robot, j)[1].decode() for j in range(c.getNumJoints(self.robot)))
+        if names != JOINT_NAMES:
+            raise RuntimeError(f"URDF joints {names} differ from {JOINT_NAMES}")
+        joints = list(range(len(JOINT_NAMES)))
+        c.setJointMotorControlArray(self.robot, joints, pybullet.VELOCITY_CONTROL, forces=[0.0] * len(joints))
+        for link in [-1, *joints]:
+            c.changeDynamics(self.robot, link, linearDamping=0.0, angularDamping=0.0, maxJointVelocity=100.0)
+        self._apply_friction()
+        c.resetBaseVelocity(self.robot, [ic.vx, ic.vy, 0.0], [0.0, 0.0, 0.0])
+        self.steps = 0
+        self._command = SAFE_COMMAND
+        self._apply_hip_command()
+        return self.observe()
+
+    # --- parameters ---
+    def set_params(self, **changes: float) -> HopperParams:
+        """Change runtime parameters (see :data:`RUNTIME_PARAMS`); they act from the next physics step."""
+        not_runtime = set(changes) - RUNTIME_PARAMS
+        if not_runtime:
+            raise ValueError(
+                f"parameter(s) {', '.join(sorted(not_runtime))} cannot change while running; "
+                f"runtime parameters are {', '.join(sorted(RUNTIME_PARAMS))}"
+            )
+        self.params = self.params.with_changes(**changes)
+        self._apply_friction()
+        self._apply_hip_command()
+        return self.params
+
+    def _apply_friction(self) -> None:
+        f = self.params.foot_friction
+        self._client.changeDynamics(self.ground, -1, lateralFriction=f, restitution=0.0)
+        self._client.changeDynamics(self.robot, self._shin, lateralFriction=f, restitution=0.0)
+
+    # --- stepping ---
+    def command(self, cmd: JointCommand) -> JointCommand:
+        """Set the actuator command held from now on, clipped to the actuator limits; returns what is applied.
+
+        A non-finite command is replaced by :data:`~hopper_core.types.SAFE_COMMAND`.
+        """
+        values = cmd.as_array()
+        if not np.all(np.isfinite(values)):
+            cmd = SAFE_COMMAND
+        v = self.params.hip_velocity_limit
+        self._command = JointCommand(
+            hip_roll_velocity=min(v, max(-v, cmd.hip_roll_velocity)),
+            hip_pitch_velocity=min(v, max(-v, cmd.hip_pitch_velocity)),
+            leg_thrust=min(self.params.thrust_limit, max(0.0, cmd.leg_thrust)),
+        )
+        self._apply_hip_command()
+        return self._command
+
+    def _apply_hip_command(self) -> None:
+        tau = self.params.hip_torque_limit
+        self._client.setJointMotorControlArray(
+            self.robot,
+            [0, 1],
+            pybullet.VELOCITY_CONTROL,
+            targetVelocities=[self._command.hip_roll_velocity, self._command.hip_pitch_velocity],
+            forces=[tau, tau],
+        )
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` physics steps, applying spring, damper and thrust on the leg before each."""
+        p = self.params
+        robot, shin, cid = self.robot, self._shin, self._cid
+        k, b, preload = p.spring_stiffness, p.spring_damping, p.spring_preload
+        extend = preload + self._command.leg_thrust
+        get_state, set_motor, step = pybullet.getJointState, pybullet.setJointMotorControl2, pybullet.stepSimulation
+        torque = pybullet.TORQUE_CONTROL
+        for _ in range(n):
+            q, qd = get_state(robot, shin, physicsClientId=cid)[:2]
+            set_motor(robot, shin, torque, force=-(k * q + b * qd + extend), physicsClientId=cid)
+            step(physicsClientId=cid)
+        self.steps += n
+
+    @property
+    def time(self) -> float:
+        """Simulated time since reset, s."""
+        return self.steps * self.params.time_step
+
+    # --- sensing ---
+    def true_observation(self) -> Observation:
+        """The robot's exact state."""
+        c = self._client
+        pos, orn = c.getBasePositionAndOrientation(self.robot)
+        lin, ang = c.getBaseVelocity(self.robot)
+        states = c.getJointStates(self.robot, [0, 1, 2])
+        return Observation(
+            time=self.time,
+            position=np.array(pos),
+            orientation=np.array(orn),
+            linear_velocity=np.array(lin),
+            angular_velocity=np.array(ang),
+            joint_positions=np.array([s[0] for s in states]),
+            joint_velocities=np.array([s[1] for s in states]),
+        )
+
+    def observe(self, true: Observation | None = None) -> Observation:
+        """What the sensors report: the true state (read now unless given) with the IMU attitude bias added."""
+        obs = true if true is not None else self.true_observation()
+        p = self.params
+        if p.imu_roll_bias == 0.0 and p.imu_pitch_bias == 0.0:
+            return obs
+        roll, pitch, yaw = quaternion_to_rpy(obs.orientation)
+        biased = rpy_to_quaternion(roll + p.imu_roll_bias, pitch + p.imu_pitch_bias, yaw)
+        return Observation(
+            obs.time, obs.position, biased, obs.linear_velocity, obs.angular_velocity,
+            obs.joint_positions, obs.joint_velocities,
+        )
+
+    def body_touches_ground(self) -> bool:
+        """True if any link but the foot is in contact with the ground."""
+        contacts = self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground)
+        return any(cp[3] != self._shin for cp in contacts)
+
+    def fallen(self, obs: Observation | None = None) -> bool:
+        """The fall test: the body (or any link but the foot) touches the ground, or tilts past ``fall_tilt``."""
+        obs = obs if obs is not None else self.true_observation()
+        return obs.tilt > self.params.fall_tilt or self.body_touches_ground()
+
+    def foot_contact(self) -> bool:
+        """True if the foot touches the ground (ground truth, for tests; the controller infers contact)."""
+        return bool(self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground, linkIndexA=self._shin))
