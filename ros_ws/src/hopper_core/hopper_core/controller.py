@@ -17,7 +17,7 @@ import numpy as np
 
 from hopper_core.gains import HAND_TUNED, Gains
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.phase import APEX, BOTTOM, Phase, PhaseConfig, PhaseDetector
+from hopper_core.phase import APEX, Phase, PhaseConfig, PhaseDetector
 from hopper_core.types import JointCommand, Observation
 
 
@@ -141,7 +141,7 @@ class RaibertController:
             roll, pitch, _ = obs.roll_pitch_yaw
             body_rate = rotation.T @ obs.angular_velocity
             hip_velocity = attitude_servo(np.array([roll, pitch]), body_rate[:2], self.gains)
-            thrust = self.thrust if (BOTTOM in events or self.detector._bottomed) else 0.0
+            thrust = self.thrust if self.detector.bottomed else 0.0
         v = p.hip_velocity_limit
         hip_velocity = np.clip(hip_velocity, -v, v)
         return JointCommand(float(hip_velocity[0]), float(hip_velocity[1]), thrust), events
@@ -150,6 +150,7 @@ class RaibertController:
         p = self.params
         error = p.target_apex_height - apex_height
         self.last_apex_height = apex_height
-        self.height_error_sum += error
-        thrust = p.nominal_thrust + p.height_kp * error + p.height_ki * self.height_error_sum
+        thrust = p.nominal_thrust + p.height_kp * error + p.height_ki * (self.height_error_sum + error)
+        if 0.0 <= thrust <= p.thrust_limit:  # anti-windup: integrate only while the thrust is not saturated
+            self.height_error_sum += error
         self.thrust = min(p.thrust_limit, max(0.0, thrust))

@@ -39,7 +39,9 @@ class EpisodeConfig:
 
     def __post_init__(self) -> None:
         if self.control_rate_hz <= 0 or self.control_rate_hz > self.robot.physics_rate_hz:
-            raise ValueError(f"control_rate_hz must be in (0, {self.robot.physics_rate_hz}], got {self.control_rate_hz}")
+            raise ValueError(
+                f"control_rate_hz must be in (0, {self.robot.physics_rate_hz}], got {self.control_rate_hz}"
+            )
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
         _whole("physics steps per control tick", self.robot.physics_rate_hz / self.control_rate_hz)
@@ -61,6 +63,11 @@ def _whole(name: str, ratio: float) -> None:
         raise ValueError(f"{name} must be a whole number >= 1, got {ratio:g}")
 
 
+TRAJECTORY_FIELDS = ("time", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
+                     "hip_roll", "hip_pitch", "leg", "reward")
+"""Columns of :attr:`EpisodeResult.trajectory`: true state at each reward step (SI units, rad)."""
+
+
 @dataclass
 class EpisodeResult:
     total_reward: float
@@ -68,6 +75,13 @@ class EpisodeResult:
     fallen: bool
     bounds: list[BoundRecord]
     fall_time: float | None = None  # s
+    trajectory: np.ndarray | None = None  # (steps, len(TRAJECTORY_FIELDS)) when recorded
+
+    def column(self, name: str) -> np.ndarray:
+        """One column of the recorded trajectory."""
+        if self.trajectory is None:
+            raise ValueError("this episode was run without record=True")
+        return self.trajectory[:, TRAJECTORY_FIELDS.index(name)]
 
 
 class BoundTracker:
@@ -121,23 +135,25 @@ def run_episode(
     config: EpisodeConfig | None = None,
     sim: HopperSim | None = None,
     episode: int = 0,
+    record: bool = False,
 ) -> EpisodeResult:
     """Run one episode from ``ic``; the policy picks the gains at release and at every liftoff.
 
-    Pass ``sim`` to reuse a simulation (it is reset here); otherwise one is made and closed.
+    Pass ``sim`` to reuse a simulation (it is reset here); otherwise one is made and closed. With
+    ``record``, the true state at every reward step is kept in :attr:`EpisodeResult.trajectory`.
     """
     config = config if config is not None else EpisodeConfig()
     own_sim = sim is None
     sim = sim if sim is not None else HopperSim(config.robot)
     try:
-        return _run(sim, ic, policy, config, episode)
+        return _run(sim, ic, policy, config, episode, record)
     finally:
         if own_sim:
             sim.close()
 
 
 def _run(sim: HopperSim, ic: InitialCondition, policy: GainsPolicy, config: EpisodeConfig,
-         episode: int) -> EpisodeResult:
+         episode: int, record: bool) -> EpisodeResult:
     if sim.params != config.robot:
         sim.params = config.robot
     sim.reset(ic)
@@ -146,6 +162,7 @@ def _run(sim: HopperSim, ic: InitialCondition, policy: GainsPolicy, config: Epis
     policy.begin_episode(episode)
     desired = config.controller.desired_velocity
     total, fallen, fall_time, step = 0.0, False, None, 0
+    rows: list[tuple[float, ...]] = []
 
     def decide(true_obs: Observation, step: int) -> None:
         state = scheduler_state(sim.observe(true_obs))
@@ -168,11 +185,16 @@ def _run(sim: HopperSim, ic: InitialCondition, policy: GainsPolicy, config: Epis
         if sim.fallen(true_obs):
             fallen, fall_time = True, true_obs.time
             break
-        roll, pitch, _ = true_obs.roll_pitch_yaw
+        roll, pitch, yaw = true_obs.roll_pitch_yaw
         vx, vy = true_obs.linear_velocity[:2]
         r = step_reward(roll, pitch, float(vx), float(vy), desired, config.reward_lambda)
         total += r
         tracker.add_reward(r)
+        if record:
+            pos, vel, q = true_obs.position, true_obs.linear_velocity, true_obs.joint_positions
+            rows.append((true_obs.time, *pos, roll, pitch, yaw, *vel, *q, r))
     steps = step if fallen else config.max_steps
     policy.end_bound(tracker.close(true_obs.time, fallen=fallen, complete=False))
-    return EpisodeResult(total_reward=total, steps=steps, fallen=fallen, bounds=tracker.records, fall_time=fall_time)
+    trajectory = np.array(rows).reshape(-1, len(TRAJECTORY_FIELDS)) if record else None
+    return EpisodeResult(total_reward=total, steps=steps, fallen=fallen, bounds=tracker.records,
+                         fall_time=fall_time, trajectory=trajectory)

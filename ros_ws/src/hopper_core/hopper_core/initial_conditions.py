@@ -21,7 +21,7 @@ SPEED_SD = 0.3  # m/s, sd of each horizontal velocity component when velocities 
 
 TRAIN_SEED = 20_240_501
 TEST_SEED = 20_240_502
-N_TRAIN = 10  # the report: 10 initial conditions x 10 random controllers = 100 x 10 ... see docs
+N_TRAIN = 10  # the report: 10 initial conditions, each run with 10 random controllers
 N_TEST = 30  # the report's test set size
 
 
@@ -80,3 +80,6 @@ def training_set(n: int = N_TRAIN) -> list[InitialCondition]:
 def test_set() -> list[InitialCondition]:
     """The fixed 30 test conditions, disjoint from the training set."""
     return sample_initial_conditions(N_TEST, TEST_SEED)
+
+
+test_set.__test__ = False  # type: ignore[attr-defined]  # a data set, not a test, for pytest's collector

@@ -32,7 +32,7 @@ class HopperParams:
     body_size: tuple[float, float, float] = (0.6, 0.6, 0.1)  # m, x y z extents of the box
 
     # --- hip: two revolute joints, roll (about body x) then pitch (about the rolled y axis) ---
-    hip_link_mass: float = 0.05  # kg, each of the two small gimbal links
+    hip_link_mass: float = 0.05  # kg, the small gimbal link between the roll and pitch joints
     hip_limit: float = math.pi / 4  # rad, +- range of both hip joints (as on the original robot)
     hip_torque_limit: float = 20.0  # N m, most torque the hip velocity servo may use
     hip_velocity_limit: float = 8.0  # rad/s, fastest hip joint speed the servo may command
@@ -67,7 +67,7 @@ class HopperParams:
     @property
     def total_mass(self) -> float:
         """Mass of the whole robot, kg."""
-        return self.body_mass + 2 * self.hip_link_mass + self.thigh_mass + self.shin_mass
+        return self.body_mass + self.hip_link_mass + self.thigh_mass + self.shin_mass
 
     @property
     def time_step(self) -> float:

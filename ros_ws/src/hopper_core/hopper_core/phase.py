@@ -43,7 +43,7 @@ class PhaseDetector:
     bounds: int = 0  # liftoffs so far
     phase_start: float = 0.0  # s, when the current phase began
     last_stance_duration: float | None = None
-    _bottomed: bool = False
+    bottomed: bool = False  # the leg has started extending in this stance
     _apexed: bool = False
 
     def reset(self, time: float = 0.0) -> None:
@@ -52,7 +52,7 @@ class PhaseDetector:
         self.bounds = 0
         self.phase_start = time
         self.last_stance_duration = None
-        self._bottomed = False
+        self.bottomed = False
         self._apexed = False
 
     def update(self, time: float, leg_compression: float, leg_velocity: float, vertical_velocity: float) -> set[str]:
@@ -67,7 +67,7 @@ class PhaseDetector:
         if self.phase is Phase.FLIGHT:
             if loaded and settled:
                 self.phase, self.phase_start = Phase.STANCE, time
-                self._bottomed = False
+                self.bottomed = False
                 events.add(TOUCHDOWN)
             elif not self._apexed and vertical_velocity <= 0.0:
                 self._apexed = True
@@ -79,7 +79,7 @@ class PhaseDetector:
                 self._apexed = vertical_velocity <= 0.0  # a liftoff with no upward speed has no apex
                 self.bounds += 1
                 events.add(LIFTOFF)
-            elif not self._bottomed and leg_velocity < 0.0:
-                self._bottomed = True
+            elif not self.bottomed and leg_velocity < 0.0:
+                self.bottomed = True
                 events.add(BOTTOM)
         return events

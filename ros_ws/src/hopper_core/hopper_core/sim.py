@@ -17,8 +17,8 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
-import pybullet
 
+from hopper_core.bullet import pybullet
 from hopper_core.initial_conditions import InitialCondition
 from hopper_core.model import JOINT_NAMES, render_urdf, shipped_urdf_path
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
@@ -41,10 +41,10 @@ class _Client:
     def __init__(self, cid: int) -> None:
         self.cid = cid
 
-    def __getattr__(self, name: str):  # noqa: ANN204 - forwards to pybullet
+    def __getattr__(self, name: str):
         fn = getattr(pybullet, name)
 
-        def call(*args, **kwargs):  # noqa: ANN202
+        def call(*args, **kwargs):
             return fn(*args, physicsClientId=self.cid, **kwargs)
 
         setattr(self, name, call)  # bind once; later lookups skip __getattr__

@@ -1,0 +1,125 @@
+"""Throughput of the in-process hopper simulation, in one process on one core.
+
+Two rates, measured in the same run so they share the machine and its load:
+
+* raw: ``pybullet.stepSimulation`` for this robot with nothing else in the loop (the ceiling);
+* loop: physics steps per wall-second of a full ``run_episode`` (sim + bound tracking + Raibert controller
+  + reward) over a 5 s episode with the hand-tuned fixed gains from the default upright drop.
+
+Training runs many episodes, so the loop should run well faster than real time (target >= 30x) and the
+Python around the physics should not cost more than the physics itself (target: loop >= 40% of raw).
+Each rate is the median of N timed repetitions after one warm-up repetition.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.metadata
+import json
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from hopper_core.bullet import pybullet
+from hopper_core.episode import EpisodeConfig, run_episode
+from hopper_core.initial_conditions import InitialCondition
+from hopper_core.policy import FixedGainsPolicy
+from hopper_core.sim import HopperSim
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+RAW_STEPS = 5000
+TARGET_REALTIME = 30.0  # full loop, x real time
+TARGET_FRACTION = 0.40  # full loop / raw stepping rate
+
+
+def raw_rate(sim: HopperSim, steps: int = RAW_STEPS) -> float:
+    """Bare ``stepSimulation`` calls per second, from a fresh reset."""
+    sim.reset(InitialCondition())
+    step, cid = pybullet.stepSimulation, sim._cid
+    start = time.perf_counter()
+    for _ in range(steps):
+        step(physicsClientId=cid)
+    return steps / (time.perf_counter() - start)
+
+
+def loop_rate(sim: HopperSim, config: EpisodeConfig) -> float | None:
+    """Physics steps per second of one full episode, or None if it fell (a short episode is not comparable)."""
+    physics_steps = config.max_steps * config.ticks_per_step * config.substeps
+    start = time.perf_counter()
+    result = run_episode(InitialCondition(), FixedGainsPolicy(), config, sim=sim)
+    elapsed = time.perf_counter() - start
+    return None if result.fallen else physics_steps / elapsed
+
+
+def commit() -> str:
+    """Short HEAD hash, plus "-dirty" if the work tree has changes; "unknown" if git fails."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, check=True).stdout
+    try:
+        return git("rev-parse", "--short", "HEAD").strip() + ("-dirty" if git("status", "--porcelain").strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def cpu_model() -> str:
+    try:
+        names = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                 if ln.startswith("model name")]
+    except OSError:
+        names = []
+    return names[0] if names else platform.processor() or "unknown"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repetitions", type=int, default=7, help="timed repetitions after one warm-up")
+    parser.add_argument("--output", type=Path, default=REPO_ROOT / "bench" / "results" / "latest.json")
+    args = parser.parse_args()
+    if args.repetitions < 1:
+        parser.error("--repetitions must be >= 1")
+    config = EpisodeConfig()
+    with HopperSim(config.robot) as sim:
+        raw_rate(sim), loop_rate(sim, config)  # warm-up
+        pairs = [(raw_rate(sim), loop_rate(sim, config)) for _ in range(args.repetitions)]  # interleaved
+    raws = [raw for raw, _ in pairs]
+    runs = [run for _, run in pairs]
+    loops = [r for r in runs if r is not None]
+    try:
+        pybullet_version = importlib.metadata.version("pybullet")
+    except importlib.metadata.PackageNotFoundError:
+        pybullet_version = "unknown"
+    if not loops:
+        raise RuntimeError("every benchmark episode fell: no loop rate to report")
+    raw, loop = statistics.median(raws), statistics.median(loops)
+    rt, frac = loop / config.robot.physics_rate_hz, loop / raw
+    results = {
+        "raw_steps_per_s": raw, "raw_steps_per_s_min": min(raws), "raw_steps_per_s_max": max(raws),
+        "loop_steps_per_s": loop, "loop_steps_per_s_min": min(loops), "loop_steps_per_s_max": max(loops),
+        "inprocess_realtime_factor": rt, "loop_fraction_of_raw": frac, "repetitions": args.repetitions,
+        "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
+        "python": platform.python_version(), "pybullet_version": pybullet_version,
+        "timestamp_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(results, indent=2) + "\n")
+
+    r = results
+    print(f"hopper_core benchmark: single process (one core), median of {args.repetitions} after 1 warm-up")
+    print(f"  {r['cpu_model']} | Python {r['python']} | pybullet {r['pybullet_version']} | {r['commit']}")
+    print(f"  {'physics steps/s':<26}{'median':>9}{'min':>9}{'max':>9}")
+    print(f"  {'raw stepSimulation':<26}{raw:>9.0f}{min(raws):>9.0f}{max(raws):>9.0f}")
+    print(f"  {'full sim+controller loop':<26}{loop:>9.0f}{min(loops):>9.0f}{max(loops):>9.0f}"
+          + (f"  ({r['fallen_episodes']} fallen episode(s) excluded)" if r["fallen_episodes"] else ""))
+    verdict = {True: "PASS", False: "MISS"}
+    print(f"  real-time factor {rt:6.1f}x  target >= {TARGET_REALTIME:.0f}x   {verdict[rt >= TARGET_REALTIME]}")
+    print(f"  loop / raw       {frac:6.1%}  target >= {TARGET_FRACTION:.0%}  {verdict[frac >= TARGET_FRACTION]}")
+    print(f"  written to {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,41 @@
+"""Seeded initial conditions: reproducible bit for bit, clipped as documented, training and test disjoint."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hopper_core import initial_conditions as sets
+from hopper_core.initial_conditions import DROP_RANGE, MAX_TILT, TILT_SD, InitialCondition, sample_initial_conditions
+
+
+def test_sets_regenerate_bit_for_bit():
+    assert sets.test_set() == sets.test_set()
+    assert sets.training_set() == sets.training_set()
+    assert len(sets.test_set()) == 30
+
+
+def test_training_and_test_sets_are_disjoint():
+    assert not set(sets.training_set(100)) & set(sets.test_set())
+
+
+def test_attitudes_follow_the_documented_distribution_and_clip():
+    ics = sample_initial_conditions(4000, seed=7)
+    angles = np.array([[ic.roll, ic.pitch] for ic in ics])
+    drops = np.array([ic.drop_height for ic in ics])
+    assert math.degrees(TILT_SD) == pytest.approx(18.0)
+    assert np.abs(angles).max() <= MAX_TILT
+    assert np.std(angles) == pytest.approx(TILT_SD, rel=0.08)  # clipping trims the sd a little
+    assert DROP_RANGE[0] <= drops.min() and drops.max() <= DROP_RANGE[1]
+    assert all(ic.vx == 0.0 and ic.vy == 0.0 for ic in ics)
+
+
+def test_optional_initial_velocity():
+    ics = sample_initial_conditions(200, seed=3, speed_sd=0.3)
+    assert np.std([ic.vx for ic in ics]) == pytest.approx(0.3, rel=0.2)
+
+
+@pytest.mark.parametrize(("field", "value"), [("roll", math.nan), ("drop_height", -0.1), ("pitch", 2.0)])
+def test_impossible_initial_conditions_are_rejected(field, value):
+    with pytest.raises(ValueError, match="initial"):
+        InitialCondition(**{field: value})
