@@ -39,3 +39,7 @@ def test_optional_initial_velocity():
 def test_impossible_initial_conditions_are_rejected(field, value):
     with pytest.raises(ValueError, match="initial"):
         InitialCondition(**{field: value})
+
+
+def test_a_longer_list_extends_a_shorter_one():
+    assert sample_initial_conditions(25, seed=9)[:10] == sample_initial_conditions(10, seed=9)

@@ -44,8 +44,8 @@ def test_chatter_after_liftoff_and_at_touchdown_is_ignored():
     rng = np.random.default_rng(1)
     # the rod rattles on its stop for 20 ms after each liftoff and the foot skips for 10 ms at touchdown
     for hop in range(3):
-        liftoff = int(round(((hop + 1) * 0.5) / DT))
-        touchdown = int(round((hop * 0.5 + 0.3) / DT))
+        liftoff = round(((hop + 1) * 0.5) / DT)
+        touchdown = round((hop * 0.5 + 0.3) / DT)
         noisy[liftoff:liftoff + 4] = rng.uniform(0.0, 0.01, size=len(noisy[liftoff:liftoff + 4]))
         noisy[touchdown + 1:touchdown + 3] = 0.0
     detector = PhaseDetector()
@@ -59,7 +59,7 @@ def test_without_debounce_the_same_chatter_would_count_extra_bounds():
     t, compression, rate, vz = hop_signal(3)
     noisy = compression.copy()
     for hop in range(3):
-        liftoff = int(round(((hop + 1) * 0.5) / DT))
+        liftoff = round(((hop + 1) * 0.5) / DT)
         noisy[liftoff + 1] = 0.01
     detector = PhaseDetector(PhaseConfig(min_phase_time=0.0))
     run(detector, t, noisy, rate, vz)

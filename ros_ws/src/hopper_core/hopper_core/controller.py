@@ -17,7 +17,7 @@ import numpy as np
 
 from hopper_core.gains import HAND_TUNED, Gains
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.phase import APEX, Phase, PhaseConfig, PhaseDetector
+from hopper_core.phase import APEX, LIFTOFF, Phase, PhaseConfig, PhaseDetector
 from hopper_core.types import JointCommand, Observation
 
 
@@ -33,6 +33,8 @@ class ControllerParams:
     height_kp: float = 200.0  # N per m of apex height error (last apex)
     height_ki: float = 100.0  # N per m of apex height error, summed over apexes
     max_speed_error: float = 0.5  # m/s, speed error the foot placement acts on at most (per axis)
+    speed_ki: float = 0.02  # m per m/s of stride-average speed error, added to a foot offset at each liftoff
+    max_foot_bias: float = 0.1  # m, most the integrated foot offset may reach (per axis)
     foot_reach: float = 0.8  # most horizontal foot offset, as a fraction of the leg length
     hip_margin: float = 0.05  # rad kept clear of the hip joint limits
     # robot constants the controller needs (read from HopperParams by from_robot)
@@ -110,6 +112,8 @@ class RaibertController:
         self.height_error_sum = 0.0
         self.thrust = self.params.nominal_thrust
         self.last_apex_height: float | None = None
+        self.foot_bias = np.zeros(2)
+        self._last_liftoff: tuple[float, np.ndarray] | None = None
 
     def set_gains(self, gains: Gains) -> None:
         self.gains = gains
@@ -125,6 +129,8 @@ class RaibertController:
         events = self.detector.update(obs.time, float(q[2]), float(qd[2]), float(obs.linear_velocity[2]))
         if APEX in events:
             self._regulate_height(float(obs.position[2]))
+        if LIFTOFF in events:
+            self._integrate_stride_speed(obs)
         if self.detector.last_stance_duration is not None:
             self.stance_time = self.detector.last_stance_duration
         rotation = obs.rotation
@@ -132,7 +138,7 @@ class RaibertController:
             foot = foot_placement(
                 obs.linear_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
                 p.max_speed_error,
-            )
+            ) + self.foot_bias
             lim = p.hip_limit - p.hip_margin
             target = np.clip(hip_angles_for_foot(foot, p.leg_length - float(q[2]), rotation, p.foot_reach), -lim, lim)
             hip_velocity = p.kp_flight * (target - q[:2]) - p.kd_flight * qd[:2]
@@ -145,6 +151,18 @@ class RaibertController:
         v = p.hip_velocity_limit
         hip_velocity = np.clip(hip_velocity, -v, v)
         return JointCommand(float(hip_velocity[0]), float(hip_velocity[1]), thrust), events
+
+    def _integrate_stride_speed(self, obs: Observation) -> None:
+        """Integrate the stride-average speed error into a foot offset (removes the steady tracking error)."""
+        p = self.params
+        position = obs.position[:2].copy()
+        if self._last_liftoff is not None:
+            t0, x0 = self._last_liftoff
+            if obs.time > t0:
+                stride_velocity = (position - x0) / (obs.time - t0)
+                error = np.clip(stride_velocity - np.asarray(p.desired_velocity), -p.max_speed_error, p.max_speed_error)
+                self.foot_bias = np.clip(self.foot_bias + p.speed_ki * error, -p.max_foot_bias, p.max_foot_bias)
+        self._last_liftoff = (obs.time, position)
 
     def _regulate_height(self, apex_height: float) -> None:
         p = self.params

@@ -67,7 +67,8 @@ def run_episodes(
     if workers <= 1 or len(jobs) <= 1:
         with HopperSim(config.robot) as sim:
             return [run_episode(ic, policy, config, sim=sim, episode=i) for i, ic, _, _ in jobs]
-    context = multiprocessing.get_context("spawn")  # no PyBullet state is ever inherited
+    # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
+    context = multiprocessing.get_context("fork")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         return list(pool.map(_episode_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
 

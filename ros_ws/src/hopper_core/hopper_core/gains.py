@@ -71,5 +71,5 @@ def gain_bounds() -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-HAND_TUNED = Gains(k_foot=0.15, kp_att=30.0, kd_att=0.1)
+HAND_TUNED = Gains(k_foot=0.08, kp_att=30.0, kd_att=0.1)
 """Hand-tuned gains for this robot (see docs/robot.md for how they were found)."""

@@ -1,10 +1,15 @@
 """Seeded initial conditions and the fixed training and test sets.
 
-An episode starts with the robot held still in the air, the leg fully extended and aligned with the body
-(hip angles zero), then released. What varies is the body attitude, the drop height and, optionally, a
-horizontal velocity. Roll and pitch are drawn from N(0, (2 pi / 20)^2) as in the original code (sd 18 deg)
-and clipped to +- ``MAX_TILT`` each; beyond that the body starts close to the fall limit and the case says
-more about the clip than about the controller.
+An episode starts with the robot in the air, the leg fully extended and aligned with the body (hip angles
+zero), then released. What varies is the body attitude, the drop height and, optionally, a horizontal
+velocity. Roll and pitch are drawn from N(0, (2 pi / 20)^2) as in the original code (sd 18 deg) and clipped
+to +- ``MAX_TILT`` each; beyond that the body starts close to the fall limit and the case says more about
+the clip than about the controller.
+
+The fixed training and test sets also throw the robot sideways at release (each horizontal velocity
+component ~ N(0, 0.5^2) m/s). Without it the hand-tuned gains score 499 of 500 on this robot with no fall,
+which leaves a scheduler nothing to learn; the report's hand-tuned controller scored 413.73, so its task
+was harder than a gentle drop too. docs/robot.md has the measurements behind this choice.
 """
 
 from __future__ import annotations
@@ -15,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 TILT_SD = 2 * math.pi / 20  # rad (18 deg), sd of the initial roll and of the initial pitch
-MAX_TILT = math.radians(40.0)  # rad, clip of each of roll and pitch
+MAX_TILT = math.radians(45.0)  # rad, clip of each of roll and pitch
 DROP_RANGE = (0.15, 0.3)  # m, foot clearance above the ground at release, uniform
-SPEED_SD = 0.3  # m/s, sd of each horizontal velocity component when velocities are drawn
+SET_SPEED_SD = 0.5  # m/s, sd of each horizontal velocity component in the training and test sets
 
 TRAIN_SEED = 20_240_501
 TEST_SEED = 20_240_502
@@ -59,27 +64,32 @@ def sample_initial_conditions(
     drop_range: tuple[float, float] = DROP_RANGE,
     speed_sd: float = 0.0,
 ) -> list[InitialCondition]:
-    """``n`` initial conditions drawn from a generator seeded with ``seed`` (same seed, same list)."""
+    """``n`` initial conditions drawn from a generator seeded with ``seed`` (same seed, same list).
+
+    Conditions are drawn one after another, so the first ``k`` of ``n`` are the ``k`` of a shorter list.
+    """
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
     rng = np.random.default_rng(seed)
-    tilts = np.clip(rng.normal(0.0, tilt_sd, size=(n, 2)), -max_tilt, max_tilt)
-    drops = rng.uniform(drop_range[0], drop_range[1], size=n)
-    speeds = rng.normal(0.0, speed_sd, size=(n, 2)) if speed_sd > 0 else np.zeros((n, 2))
-    return [
-        InitialCondition(roll=float(r), pitch=float(p), drop_height=float(h), vx=float(vx), vy=float(vy))
-        for (r, p), h, (vx, vy) in zip(tilts, drops, speeds, strict=True)
-    ]
+    conditions = []
+    for _ in range(n):
+        roll, pitch = np.clip(rng.normal(0.0, tilt_sd, size=2), -max_tilt, max_tilt)
+        drop = rng.uniform(*drop_range)
+        vx, vy = rng.normal(0.0, speed_sd, size=2) if speed_sd > 0 else (0.0, 0.0)
+        conditions.append(
+            InitialCondition(roll=float(roll), pitch=float(pitch), drop_height=float(drop), vx=float(vx), vy=float(vy))
+        )
+    return conditions
 
 
 def training_set(n: int = N_TRAIN) -> list[InitialCondition]:
     """The fixed training conditions."""
-    return sample_initial_conditions(n, TRAIN_SEED)
+    return sample_initial_conditions(n, TRAIN_SEED, speed_sd=SET_SPEED_SD)
 
 
 def test_set() -> list[InitialCondition]:
     """The fixed 30 test conditions, disjoint from the training set."""
-    return sample_initial_conditions(N_TEST, TEST_SEED)
+    return sample_initial_conditions(N_TEST, TEST_SEED, speed_sd=SET_SPEED_SD)
 
 
 test_set.__test__ = False  # type: ignore[attr-defined]  # a data set, not a test, for pytest's collector
