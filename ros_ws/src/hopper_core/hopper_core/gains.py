@@ -6,8 +6,8 @@ Units follow from the velocity-servo hips (the report's choice):
 * ``kp_att`` (1/s): stance hip speed per radian of body tilt.
 * ``kd_att`` (dimensionless): stance hip speed per rad/s of body rotation rate.
 
-With these units the report's hand-tuned gains (0.15, 30, 0.1) are meaningful on this robot; how they
-were checked is in docs/robot.md.
+With these units the report's hand-tuned gains (0.15, 30, 0.1) hop this robot as they stand; tuning on
+the training conditions lowered K_foot to 0.08 (docs/robot.md says how and why).
 """
 
 from __future__ import annotations

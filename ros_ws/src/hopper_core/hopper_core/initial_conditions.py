@@ -7,7 +7,7 @@ to +- ``MAX_TILT`` each; beyond that the body starts close to the fall limit and
 the clip than about the controller.
 
 The fixed training and test sets also throw the robot sideways at release (each horizontal velocity
-component ~ N(0, 0.5^2) m/s). Without it the hand-tuned gains score 499 of 500 on this robot with no fall,
+component ~ N(0, 0.5^2) m/s). Without it the hand-tuned gains score 499.5 of 500 on the test starts with no fall,
 which leaves a scheduler nothing to learn; the report's hand-tuned controller scored 413.73, so its task
 was harder than a gentle drop too. docs/robot.md has the measurements behind this choice.
 """
