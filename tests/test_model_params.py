@@ -52,3 +52,11 @@ def test_nominal_stance_time_is_half_a_spring_period():
 def test_bad_parameters_are_rejected_with_the_name_of_the_problem(change, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
         DEFAULT_PARAMS.with_changes(**change)
+
+
+def test_gui_without_a_display_fails_with_a_clear_error(monkeypatch):
+    from hopper_core.sim import HopperSim
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="needs a display"):
+        HopperSim(gui=True)

@@ -16,16 +16,17 @@ from hopper_core.sim import HopperSim
 
 
 def hop_table(result: EpisodeResult) -> str:
-    """One row per bound: apex height, horizontal speed and attitude at the apex, the gains used."""
+    """One row per bound: apex height, velocity and attitude at the apex, the gains used."""
     header = (
-        f"{'hop':>4} {'t [s]':>6} {'apex z [m]':>10} {'speed [m/s]':>11} {'roll [deg]':>10} {'pitch [deg]':>11}"
+        f"{'hop':>4} {'t [s]':>6} {'apex z [m]':>10} {'vx [m/s]':>8} {'vy [m/s]':>8} {'roll [deg]':>10}"
+        f" {'pitch [deg]':>11}"
         f" {'k_foot':>7} {'kp_att':>7} {'kd_att':>7} {'reward':>7}"
     )
     rows = [header, "-" * len(header)]
     for b in result.bounds:
         g = b.gains
         rows.append(
-            f"{b.index:>4} {b.start_time:>6.2f} {b.apex_height:>10.3f} {b.apex_speed:>11.3f}"
+            f"{b.index:>4} {b.start_time:>6.2f} {b.apex_height:>10.3f} {b.apex_vx:>8.3f} {b.apex_vy:>8.3f}"
             f" {math.degrees(b.apex_roll):>10.2f} {math.degrees(b.apex_pitch):>11.2f}"
             f" {g.k_foot:>7.3f} {g.kp_att:>7.2f} {g.kd_att:>7.3f} {b.reward:>7.2f}"
             + ("  FELL" if b.fallen else "")
@@ -53,7 +54,11 @@ def main(argv: list[str] | None = None) -> int:
     ic = conditions[args.case]
     print(f"Test case {args.case}: roll {math.degrees(ic.roll):.1f} deg, pitch {math.degrees(ic.pitch):.1f} deg, "
           f"drop {ic.drop_height:.3f} m; gains {gains}")
-    with HopperSim(config.robot, gui=args.gui) as sim:
+    try:
+        sim = HopperSim(config.robot, gui=args.gui)
+    except RuntimeError as exc:
+        parser.error(str(exc))
+    with sim:
         result = run_episode(ic, policy, config, sim=sim, episode=args.case)
     print(hop_table(result))
     print(f"total reward {result.total_reward:.2f} of {config.max_steps}"

@@ -97,7 +97,7 @@ class BoundTracker:
         """Open a bound at a decision."""
         self._open = {
             "episode_step": step, "index": len(self.records), "start_time": obs.time, "state": state,
-            "gains": gains, "reward": 0.0, "steps": 0, "apex_height": -np.inf, "apex_speed": 0.0,
+            "gains": gains, "reward": 0.0, "steps": 0, "apex_height": -np.inf, "apex_vx": 0.0, "apex_vy": 0.0,
             "apex_roll": 0.0, "apex_pitch": 0.0,
         }
 
@@ -109,8 +109,8 @@ class BoundTracker:
         bound = self._open
         if bound is not None and obs.position[2] > bound["apex_height"]:
             roll, pitch, _ = obs.roll_pitch_yaw
-            bound.update(apex_height=float(obs.position[2]), apex_speed=float(np.hypot(*obs.linear_velocity[:2])),
-                         apex_roll=roll, apex_pitch=pitch)
+            bound.update(apex_height=float(obs.position[2]), apex_vx=float(obs.linear_velocity[0]),
+                         apex_vy=float(obs.linear_velocity[1]), apex_roll=roll, apex_pitch=pitch)
         return events
 
     def add_reward(self, reward: float) -> None:

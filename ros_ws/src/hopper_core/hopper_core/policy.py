@@ -42,7 +42,8 @@ class BoundRecord:
     reward: float  # sum of the step rewards earned during the bound
     steps: int  # reward steps in the bound
     apex_height: float  # m, highest body height during the bound
-    apex_speed: float  # m/s, horizontal speed at that apex
+    apex_vx: float  # m/s, forward (world x) velocity at that apex
+    apex_vy: float  # m/s, sideways (world y) velocity at that apex
     apex_roll: float  # rad, body roll at that apex
     apex_pitch: float  # rad, body pitch at that apex
     fallen: bool  # the robot fell during this bound

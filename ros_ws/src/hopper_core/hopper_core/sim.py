@@ -12,6 +12,7 @@ and the same command sequence give the same trajectory bit for bit.
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from dataclasses import fields
 from pathlib import Path
@@ -56,6 +57,9 @@ class HopperSim:
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS, gui: bool = False) -> None:
         params.validate()
+        if gui and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI kills the whole process when it cannot reach an X server; fail politely instead.
+            raise RuntimeError("the PyBullet GUI needs a display, and DISPLAY is not set (run without --gui)")
         self.params = params
         self._cid = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         if self._cid < 0:
