@@ -75,6 +75,11 @@ class HopperParams:
         return 1.0 / self.physics_rate_hz
 
     @property
+    def step_ns(self) -> int:
+        """Physics step, integer nanoseconds."""
+        return round(1e9 / self.physics_rate_hz)
+
+    @property
     def nominal_stance_time(self) -> float:
         """Half a period of the mass on the leg spring, s: the stance time of a lossless bounce."""
         return math.pi * math.sqrt(self.total_mass / self.spring_stiffness)

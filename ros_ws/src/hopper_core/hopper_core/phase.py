@@ -28,6 +28,9 @@ LIFTOFF = "liftoff"
 APEX = "apex"
 
 
+_TIME_TOLERANCE = 1e-9  # s; phase times are multiples of the control period, compared without rounding noise
+
+
 @dataclass(frozen=True)
 class PhaseConfig:
     contact_threshold: float = 0.003  # m of spring compression that means the foot bears load
@@ -63,7 +66,7 @@ class PhaseDetector:
         """
         events: set[str] = set()
         loaded = leg_compression > self.config.contact_threshold
-        settled = time - self.phase_start >= self.config.min_phase_time
+        settled = time - self.phase_start >= self.config.min_phase_time - _TIME_TOLERANCE
         if self.phase is Phase.FLIGHT:
             if loaded and settled:
                 self.phase, self.phase_start = Phase.STANCE, time

@@ -23,7 +23,14 @@ from hopper_core.bullet import pybullet
 from hopper_core.initial_conditions import InitialCondition
 from hopper_core.model import JOINT_NAMES, render_urdf, shipped_urdf_path
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.types import SAFE_COMMAND, JointCommand, Observation, quaternion_to_rpy, rpy_to_quaternion
+from hopper_core.types import (
+    SAFE_COMMAND,
+    JointCommand,
+    Observation,
+    ns_to_seconds,
+    quaternion_to_rpy,
+    rpy_to_quaternion,
+)
 
 RUNTIME_PARAMS = frozenset(
     {
@@ -191,9 +198,14 @@ class HopperSim:
         self.steps += n
 
     @property
+    def time_ns(self) -> int:
+        """Simulated time since reset, integer nanoseconds (the exact clock; ROS stamps carry it unchanged)."""
+        return self.steps * self.params.step_ns
+
+    @property
     def time(self) -> float:
-        """Simulated time since reset, s."""
-        return self.steps * self.params.time_step
+        """Simulated time since reset, s (always ``time_ns * 1e-9``, so every node computes the same float)."""
+        return ns_to_seconds(self.time_ns)
 
     # --- sensing ---
     def true_observation(self) -> Observation:

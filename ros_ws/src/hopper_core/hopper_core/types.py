@@ -71,6 +71,11 @@ class JointCommand:
         return cls(float(values[0]), float(values[1]), float(values[2]))
 
 
+def ns_to_seconds(ns: int) -> float:
+    """The one conversion from integer nanoseconds to float seconds used everywhere (bit-identical results)."""
+    return ns * 1e-9
+
+
 SAFE_COMMAND = JointCommand()
 """Hips held still, no thrust: the spring alone carries the robot."""
 
