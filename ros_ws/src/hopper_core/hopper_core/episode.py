@@ -129,6 +129,115 @@ class BoundTracker:
         return record
 
 
+@dataclass(frozen=True)
+class Decision:
+    """A gain decision is due: bound ``bound`` starts now (release or liftoff) in ``state``."""
+
+    bound: int
+    state: np.ndarray  # 6-D scheduler state, from the measured observation
+    time_ns: int  # simulated time of the decision
+
+
+@dataclass(frozen=True)
+class Tick:
+    """The start of one control tick: what the controller sees, and what the scheduler must do first."""
+
+    time_ns: int
+    observation: Observation  # measured (IMU bias included)
+    decision: Decision | None  # a new bound starts at this tick: choose its gains before the command
+    closed: BoundRecord | None  # the bound that ended at this tick, if one did
+
+
+class Episode:
+    """One episode as a sequence of control ticks, driven from outside.
+
+    A driver (the in-process :func:`run_episode`, or the ROS simulation node) repeats: ``tick =
+    next_tick()``; if ``tick.decision``, get gains and call :meth:`decide`; get the controller's command for
+    ``tick.observation`` and call :meth:`apply`. Both drivers share this class, so the ROS graph and the
+    in-process runner produce the same trajectory for the same commands.
+    """
+
+    def __init__(self, sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, record: bool = False) -> None:
+        if sim.params != config.robot:
+            sim.params = config.robot
+        self.sim, self.config, self.record = sim, config, record
+        sim.reset(ic)
+        self.tracker = BoundTracker(config)
+        self.total, self.fallen, self.fall_time = 0.0, False, None
+        self.step, self.tick_in_step, self.done = 0, 0, False
+        self._rows: list[tuple[float, ...]] = []
+        self._released = False
+        self._pending: Decision | None = None
+        self._true: Observation | None = None
+
+    def next_tick(self) -> Tick | None:
+        """Read the state at the start of the next tick; None once the episode is over."""
+        if self.done:
+            return None
+        sim, tracker = self.sim, self.tracker
+        true_obs = sim.true_observation()
+        measured = sim.observe(true_obs)
+        closed = None
+        if not self._released:
+            self._released = True
+            self._pending = Decision(0, scheduler_state(measured), sim.time_ns)
+            self._true = true_obs
+            return Tick(sim.time_ns, measured, self._pending, None)
+        if LIFTOFF in tracker.update(true_obs):
+            closed = tracker.close(true_obs.time, fallen=False, complete=True)
+            self._pending = Decision(len(tracker.records), scheduler_state(measured), sim.time_ns)
+            self._true = true_obs
+        return Tick(sim.time_ns, measured, self._pending, closed)
+
+    def decide(self, gains: Gains) -> None:
+        """Open the bound of the pending decision with these gains."""
+        if self._pending is None or self._true is None:
+            raise RuntimeError("no decision is pending")
+        self.tracker.start(self._true, self._pending.state, gains, self.step)
+        if self._pending.bound == 0:
+            self.tracker.update(self._true)  # the release is bound 0's first sample (and its apex)
+        self._pending = None
+
+    def apply(self, command: JointCommand) -> None:
+        """Apply the controller's command for this tick and advance the physics to the next tick."""
+        if self._pending is not None:
+            raise RuntimeError("a gain decision is pending: call decide() first")
+        sim, config = self.sim, self.config
+        sim.command(command)
+        sim.step(config.substeps)
+        self.tick_in_step += 1
+        if self.tick_in_step < config.ticks_per_step:
+            return
+        self.tick_in_step = 0
+        true_obs = sim.true_observation()
+        if sim.fallen(true_obs):
+            self.fallen, self.fall_time = True, true_obs.time
+            self._finish(true_obs)
+            return
+        roll, pitch, yaw = true_obs.roll_pitch_yaw
+        vx, vy = true_obs.linear_velocity[:2]
+        r = step_reward(roll, pitch, float(vx), float(vy), config.controller.desired_velocity, config.reward_lambda)
+        self.total += r
+        self.tracker.add_reward(r)
+        if self.record:
+            pos, vel, q = true_obs.position, true_obs.linear_velocity, true_obs.joint_positions
+            self._rows.append((true_obs.time, *pos, roll, pitch, yaw, *vel, *q, r))
+        self.step += 1
+        if self.step >= config.max_steps:
+            self._finish(true_obs)
+
+    def _finish(self, true_obs: Observation) -> None:
+        self.done = True
+        self.final = self.tracker.close(true_obs.time, fallen=self.fallen, complete=False)
+
+    def result(self) -> EpisodeResult:
+        if not self.done:
+            raise RuntimeError("the episode is still running")
+        trajectory = np.array(self._rows).reshape(-1, len(TRAJECTORY_FIELDS)) if self.record else None
+        return EpisodeResult(total_reward=self.total, steps=self.step, fallen=self.fallen,
+                             bounds=self.tracker.records, fall_time=self.fall_time, trajectory=trajectory)
+
+
 def run_episode(
     ic: InitialCondition,
     policy: GainsPolicy,
@@ -146,55 +255,20 @@ def run_episode(
     own_sim = sim is None
     sim = sim if sim is not None else HopperSim(config.robot)
     try:
-        return _run(sim, ic, policy, config, episode, record)
+        run = Episode(sim, ic, config, record)
+        controller = RaibertController(config.controller)
+        policy.begin_episode(episode)
+        while (tick := run.next_tick()) is not None:
+            if tick.closed is not None:
+                policy.end_bound(tick.closed)
+            if tick.decision is not None:
+                gains = policy.choose(tick.decision.state, tick.decision.bound)
+                controller.set_gains(gains)
+                run.decide(gains)
+            command, _ = controller.step(tick.observation)
+            run.apply(command)
+        policy.end_bound(run.final)
+        return run.result()
     finally:
         if own_sim:
             sim.close()
-
-
-def _run(sim: HopperSim, ic: InitialCondition, policy: GainsPolicy, config: EpisodeConfig,
-         episode: int, record: bool) -> EpisodeResult:
-    if sim.params != config.robot:
-        sim.params = config.robot
-    sim.reset(ic)
-    controller = RaibertController(config.controller)
-    tracker = BoundTracker(config)
-    policy.begin_episode(episode)
-    desired = config.controller.desired_velocity
-    total, fallen, fall_time, step = 0.0, False, None, 0
-    rows: list[tuple[float, ...]] = []
-
-    def decide(true_obs: Observation, step: int) -> None:
-        state = scheduler_state(sim.observe(true_obs))
-        gains = policy.choose(state, len(tracker.records))
-        controller.set_gains(gains)
-        tracker.start(true_obs, state, gains, step)
-
-    true_obs = sim.true_observation()
-    decide(true_obs, 0)
-    for step in range(config.max_steps):
-        for _ in range(config.ticks_per_step):
-            true_obs = sim.true_observation()
-            if LIFTOFF in tracker.update(true_obs):
-                policy.end_bound(tracker.close(true_obs.time, fallen=False, complete=True))
-                decide(true_obs, step)
-            command, _ = controller.step(sim.observe(true_obs))
-            sim.command(command)
-            sim.step(config.substeps)
-        true_obs = sim.true_observation()
-        if sim.fallen(true_obs):
-            fallen, fall_time = True, true_obs.time
-            break
-        roll, pitch, yaw = true_obs.roll_pitch_yaw
-        vx, vy = true_obs.linear_velocity[:2]
-        r = step_reward(roll, pitch, float(vx), float(vy), desired, config.reward_lambda)
-        total += r
-        tracker.add_reward(r)
-        if record:
-            pos, vel, q = true_obs.position, true_obs.linear_velocity, true_obs.joint_positions
-            rows.append((true_obs.time, *pos, roll, pitch, yaw, *vel, *q, r))
-    steps = step if fallen else config.max_steps
-    policy.end_bound(tracker.close(true_obs.time, fallen=fallen, complete=False))
-    trajectory = np.array(rows).reshape(-1, len(TRAJECTORY_FIELDS)) if record else None
-    return EpisodeResult(total_reward=total, steps=steps, fallen=fallen, bounds=tracker.records,
-                         fall_time=fall_time, trajectory=trajectory)
