@@ -24,7 +24,7 @@ from hopper_core.phase import LIFTOFF, PhaseDetector
 from hopper_core.policy import BoundRecord, GainsPolicy, scheduler_state
 from hopper_core.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, step_reward
 from hopper_core.sim import HopperSim
-from hopper_core.types import Observation
+from hopper_core.types import JointCommand, Observation
 
 
 @dataclass(frozen=True)
