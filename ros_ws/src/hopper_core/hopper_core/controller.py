@@ -126,7 +126,7 @@ class RaibertController:
         """The command for this tick and the gait events this observation revealed."""
         p = self.params
         q, qd = obs.joint_positions, obs.joint_velocities
-        events = self.detector.update(obs.time, float(q[2]), float(qd[2]), float(obs.linear_velocity[2]))
+        events = self.detector.update(obs.time, float(q[2]), float(qd[2]), float(obs.world_velocity[2]))
         if APEX in events:
             self._regulate_height(float(obs.position[2]))
         if LIFTOFF in events:
@@ -136,7 +136,7 @@ class RaibertController:
         rotation = obs.rotation
         if self.detector.phase is Phase.FLIGHT:
             foot = foot_placement(
-                obs.linear_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
+                obs.world_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
                 p.max_speed_error,
             ) + self.foot_bias
             lim = p.hip_limit - p.hip_margin
@@ -145,8 +145,7 @@ class RaibertController:
             thrust = 0.0
         else:
             roll, pitch, _ = obs.roll_pitch_yaw
-            body_rate = rotation.T @ obs.angular_velocity
-            hip_velocity = attitude_servo(np.array([roll, pitch]), body_rate[:2], self.gains)
+            hip_velocity = attitude_servo(np.array([roll, pitch]), obs.angular_velocity[:2], self.gains)
             thrust = self.thrust if self.detector.bottomed else 0.0
         v = p.hip_velocity_limit
         hip_velocity = np.clip(hip_velocity, -v, v)

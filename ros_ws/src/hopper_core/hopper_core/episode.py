@@ -104,13 +104,13 @@ class BoundTracker:
     def update(self, obs: Observation) -> set[str]:
         """Feed one true observation per control tick; returns the gait events."""
         events = self.detector.update(
-            obs.time, float(obs.joint_positions[2]), float(obs.joint_velocities[2]), float(obs.linear_velocity[2])
+            obs.time, float(obs.joint_positions[2]), float(obs.joint_velocities[2]), float(obs.world_velocity[2])
         )
         bound = self._open
         if bound is not None and obs.position[2] > bound["apex_height"]:
             roll, pitch, _ = obs.roll_pitch_yaw
-            bound.update(apex_height=float(obs.position[2]), apex_vx=float(obs.linear_velocity[0]),
-                         apex_vy=float(obs.linear_velocity[1]), apex_roll=roll, apex_pitch=pitch)
+            bound.update(apex_height=float(obs.position[2]), apex_vx=float(obs.world_velocity[0]),
+                         apex_vy=float(obs.world_velocity[1]), apex_roll=roll, apex_pitch=pitch)
         return events
 
     def add_reward(self, reward: float) -> None:
@@ -215,12 +215,12 @@ class Episode:
             self._finish(true_obs)
             return
         roll, pitch, yaw = true_obs.roll_pitch_yaw
-        vx, vy = true_obs.linear_velocity[:2]
+        vx, vy = true_obs.world_velocity[:2]
         r = step_reward(roll, pitch, float(vx), float(vy), config.controller.desired_velocity, config.reward_lambda)
         self.total += r
         self.tracker.add_reward(r)
         if self.record:
-            pos, vel, q = true_obs.position, true_obs.linear_velocity, true_obs.joint_positions
+            pos, vel, q = true_obs.position, true_obs.world_velocity, true_obs.joint_positions
             self._rows.append((true_obs.time, *pos, roll, pitch, yaw, *vel, *q, r))
         self.step += 1
         if self.step >= config.max_steps:

@@ -26,7 +26,8 @@ def scheduler_state(obs: Observation) -> np.ndarray:
     """The 6-D state a gain policy sees, from a (measured) observation."""
     roll, pitch, _ = obs.roll_pitch_yaw
     q = obs.joint_positions
-    return np.array([obs.linear_velocity[0], obs.linear_velocity[1], pitch, roll, q[1], q[0]])
+    v = obs.world_velocity
+    return np.array([v[0], v[1], pitch, roll, q[1], q[0]])
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from hopper_core.types import (
     JointCommand,
     Observation,
     ns_to_seconds,
+    quaternion_to_matrix,
     quaternion_to_rpy,
     rpy_to_quaternion,
 )
@@ -214,12 +215,13 @@ class HopperSim:
         pos, orn = c.getBasePositionAndOrientation(self.robot)
         lin, ang = c.getBaseVelocity(self.robot)
         states = c.getJointStates(self.robot, [0, 1, 2])
+        to_body = quaternion_to_matrix(np.array(orn)).T
         return Observation(
             time=self.time,
             position=np.array(pos),
             orientation=np.array(orn),
-            linear_velocity=np.array(lin),
-            angular_velocity=np.array(ang),
+            linear_velocity=to_body @ np.array(lin),
+            angular_velocity=to_body @ np.array(ang),
             joint_positions=np.array([s[0] for s in states]),
             joint_velocities=np.array([s[1] for s in states]),
         )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -16,8 +17,8 @@ class Observation:
         time: simulated time since reset, s.
         position: base position in the world, m (3,).
         orientation: base orientation as an (x, y, z, w) quaternion, body to world.
-        linear_velocity: base velocity in the world frame, m/s (3,).
-        angular_velocity: base angular velocity in the world frame, rad/s (3,).
+        linear_velocity: base velocity in the body frame, m/s (3,) (REP-105: odometry twist is in base_link).
+        angular_velocity: base angular velocity in the body frame, rad/s (3,) (what a gyro measures).
         joint_positions: hip_roll (rad), hip_pitch (rad), leg compression (m).
         joint_velocities: their rates, rad/s and m/s.
     """
@@ -30,10 +31,15 @@ class Observation:
     joint_positions: np.ndarray
     joint_velocities: np.ndarray
 
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
         """Body-to-world rotation matrix (3, 3)."""
         return quaternion_to_matrix(self.orientation)
+
+    @cached_property
+    def world_velocity(self) -> np.ndarray:
+        """Base velocity in the world frame, m/s (3,)."""
+        return self.rotation @ self.linear_velocity
 
     @property
     def roll_pitch_yaw(self) -> tuple[float, float, float]:
