@@ -124,7 +124,14 @@ class RaibertController:
 
     def step(self, obs: Observation) -> tuple[JointCommand, set[str]]:
         """The command for this tick and the gait events this observation revealed."""
-        p = self.params
+        events = self.observe(obs)
+        return self.command(obs), events
+
+    def observe(self, obs: Observation) -> set[str]:
+        """Update phase, stance time, height and speed estimates from a new observation; returns the events.
+
+        Does not depend on the gains, so a scheduler may still change them before :meth:`command`.
+        """
         q, qd = obs.joint_positions, obs.joint_velocities
         events = self.detector.update(obs.time, float(q[2]), float(qd[2]), float(obs.world_velocity[2]))
         if APEX in events:
@@ -133,14 +140,21 @@ class RaibertController:
             self._integrate_stride_speed(obs)
         if self.detector.last_stance_duration is not None:
             self.stance_time = self.detector.last_stance_duration
-        rotation = obs.rotation
+        return events
+
+    def command(self, obs: Observation) -> JointCommand:
+        """The joint command for the observation last passed to :meth:`observe`, with the gains now in force."""
+        p = self.params
+        q, qd = obs.joint_positions, obs.joint_velocities
         if self.detector.phase is Phase.FLIGHT:
             foot = foot_placement(
                 obs.world_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
                 p.max_speed_error,
             ) + self.foot_bias
             lim = p.hip_limit - p.hip_margin
-            target = np.clip(hip_angles_for_foot(foot, p.leg_length - float(q[2]), rotation, p.foot_reach), -lim, lim)
+            target = np.clip(
+                hip_angles_for_foot(foot, p.leg_length - float(q[2]), obs.rotation, p.foot_reach), -lim, lim
+            )
             hip_velocity = p.kp_flight * (target - q[:2]) - p.kd_flight * qd[:2]
             thrust = 0.0
         else:
@@ -149,7 +163,7 @@ class RaibertController:
             thrust = self.thrust if self.detector.bottomed else 0.0
         v = p.hip_velocity_limit
         hip_velocity = np.clip(hip_velocity, -v, v)
-        return JointCommand(float(hip_velocity[0]), float(hip_velocity[1]), thrust), events
+        return JointCommand(float(hip_velocity[0]), float(hip_velocity[1]), thrust)
 
     def _integrate_stride_speed(self, obs: Observation) -> None:
         """Integrate the stride-average speed error into a foot offset (removes the steady tracking error)."""

@@ -1,9 +1,11 @@
 """Which gains are in force, when gains arrive as messages.
 
 A scheduler answers the decision at the start of a bound with gains *tagged* with that bound's start time
-(integer ns of simulated time): they apply from exactly that tick. Gains sent without a tag (a person at a
-terminal, a test) apply from the start of the next bound. The simulation node and the controller node each
-keep one of these, fed by the same messages, so they agree on what was in force in every bound.
+(integer ns of simulated time): they are in force from exactly that tick. A tag already in the past means
+"in force since then", so such gains apply at once (a late answer, or a latched message seen by a node that
+starts late). Gains sent without a tag (a person at a terminal, a test) apply from the next bound. The
+simulation node and the controller node each keep one of these, fed by the same messages, so they agree on
+what was in force in every bound.
 """
 
 from __future__ import annotations
@@ -21,15 +23,16 @@ class GainSchedule:
         self._next: Gains | None = None
         self.now_ns = 0
 
-    def offer(self, gains: Gains, tag_ns: int = UNTAGGED) -> bool:
-        """Take gains from a message; False if they answer a bound that has already started (too late)."""
+    def offer(self, gains: Gains, tag_ns: int = UNTAGGED) -> str:
+        """Take gains from a message; returns when they apply: "next bound", "tagged" or "now"."""
         if tag_ns == UNTAGGED:
             self._next = gains
-            return True
+            return "next bound"
         if tag_ns < self.now_ns:
-            return False
+            self.current = gains
+            return "now"
         self._tagged[tag_ns] = gains
-        return True
+        return "tagged"
 
     def has_gains_for(self, start_ns: int) -> bool:
         """Whether the gains tagged for a bound starting at ``start_ns`` have arrived."""

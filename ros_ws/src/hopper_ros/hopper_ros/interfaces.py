@@ -1,0 +1,225 @@
+"""Topic and service names, QoS profiles and message layouts: the one module every node imports.
+
+Only standard message types are used, so a stock ROS 2 install can echo and record every topic without
+building this workspace. docs/interfaces.md documents each topic with units and frames.
+
+Labelled vectors: ``/hopper/gains``, ``/hopper/joint_commands`` and ``/hopper/bound`` are
+``std_msgs/Float64MultiArray`` whose ``layout.dim[i]`` (size 1, stride 1) names ``data[data_offset + i]``.
+A message may carry a stamp in front of the named values (``layout.data_offset = 1``, ``data[0]`` =
+integer nanoseconds of simulated time, exact in a float64): the tick a command answers, or the bound
+start from which gains apply. A reader that honours ``data_offset`` sees just the named values.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from hopper_core.gains import GAIN_NAMES, Gains
+from hopper_core.model import JOINT_NAMES
+from hopper_core.schedule import UNTAGGED
+from hopper_core.types import JointCommand, Observation, ns_to_seconds
+
+# --- names ---
+SIM_NODE = "hopper_sim"
+CONTROLLER_NODE = "raibert_controller"
+SCHEDULER_NODE = "q_scheduler"
+NODE_NAMES = (SIM_NODE, CONTROLLER_NODE, SCHEDULER_NODE)
+
+CLOCK_TOPIC = "/clock"
+JOINT_STATES_TOPIC = "/joint_states"
+ODOM_TOPIC = "/hopper/odom"
+JOINT_COMMANDS_TOPIC = "/hopper/joint_commands"
+GAINS_TOPIC = "/hopper/gains"
+BOUND_TOPIC = "/hopper/bound"
+RESET_SERVICE = f"/{SIM_NODE}/reset"
+PAUSE_SERVICE = f"/{SIM_NODE}/pause"
+
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+
+# --- QoS: every topic whose loss would change a result is RELIABLE ---
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/joint_states, /hopper/odom, /hopper/joint_commands: one message per control tick, none may be lost."""
+GAINS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/hopper/gains: latched, so a controller that starts late gets the gains in force."""
+BOUND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/hopper/bound: one per bound; a learner must see every transition."""
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/clock: RELIABLE publisher, which also serves the best-effort subscriptions of rclpy's time source."""
+
+# --- layouts ---
+BOUND_FIELDS = (
+    "episode", "bound", "time_ns",
+    "xdot", "ydot", "theta_body", "phi_body", "theta_hip", "phi_hip",
+    "reward", "steps", "k_foot", "kp_att", "kd_att", "fallen", "done",
+)
+"""/hopper/bound, one message at each decision and at the end of each episode.
+
+``bound`` is the index of the bound starting now, ``time_ns`` its start (ns of simulated time), the six state
+values are the decision state. ``reward`` (sum of step rewards), ``steps`` (reward steps), the gains and
+``fallen`` describe the bound that just ended (bound - 1; zeros and the gains in force for bound 0).
+``done`` = 1 marks the end of the episode: no bound starts, the state is the final one.
+"""
+
+
+class LayoutError(ValueError):
+    """A message does not have the layout its topic requires (the text says what is wrong)."""
+
+
+def labelled_vector(labels: Sequence[str], values: Sequence[float], stamp_ns: int | None = None) -> Float64MultiArray:
+    """A Float64MultiArray whose dims name the values, optionally stamped in front."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label in labels]
+    header = [] if stamp_ns is None else [float(stamp_ns)]
+    msg.layout.data_offset = len(header)
+    msg.data = header + [float(v) for v in values]
+    return msg
+
+
+def read_labelled_vector(
+    msg: Float64MultiArray, labels: Sequence[str], stamped: bool | None
+) -> tuple[int | None, np.ndarray]:
+    """The stamp (or None) and the values of a labelled vector, after checking its layout.
+
+    ``stamped``: True requires a stamp, False forbids one, None accepts either.
+    """
+    got = tuple(d.label for d in msg.layout.dim)
+    if got != tuple(labels):
+        raise LayoutError(f"layout labels {list(got)} differ from the expected {list(labels)}")
+    offset = msg.layout.data_offset
+    if offset not in (0, 1) or (stamped is True and offset != 1) or (stamped is False and offset != 0):
+        raise LayoutError(f"layout.data_offset must be {'1' if stamped else '0 or 1' if stamped is None else '0'}"
+                          f", got {offset}")
+    data = np.asarray(msg.data, dtype=float)
+    if len(data) != offset + len(labels):
+        raise LayoutError(f"expected {offset + len(labels)} values ({offset} stamp + {len(labels)} named), "
+                          f"got {len(data)}")
+    if not np.all(np.isfinite(data)):
+        bad = [labels[i - offset] if i >= offset else "stamp" for i in np.flatnonzero(~np.isfinite(data))]
+        raise LayoutError(f"non-finite value(s) in {', '.join(bad)}")
+    stamp = None
+    if offset == 1:
+        if data[0] < 0 or data[0] != math.floor(data[0]):
+            raise LayoutError(f"stamp must be whole non-negative nanoseconds, got {data[0]!r}")
+        stamp = int(data[0])
+    return stamp, data[offset:]
+
+
+# --- gains ---
+def gains_to_msg(gains: Gains, tag_ns: int = UNTAGGED) -> Float64MultiArray:
+    """Gains, tagged with the bound start they answer (or untagged: from the next bound)."""
+    return labelled_vector(GAIN_NAMES, gains.as_array(), None if tag_ns == UNTAGGED else tag_ns)
+
+
+def msg_to_gains(msg: Float64MultiArray) -> tuple[Gains, int]:
+    """Gains and their tag; raises :class:`LayoutError` or ValueError (out of range) naming the problem."""
+    stamp, values = read_labelled_vector(msg, GAIN_NAMES, stamped=None)
+    return Gains.from_array(values), UNTAGGED if stamp is None else stamp
+
+
+# --- commands ---
+def command_to_msg(command: JointCommand, answers_ns: int, joints: Sequence[str] = JOINT_NAMES) -> Float64MultiArray:
+    """Joint commands in ``joints`` order, stamped with the tick they answer."""
+    by_joint = dict(zip(JOINT_NAMES, command.as_array(), strict=True))
+    return labelled_vector(joints, [by_joint[j] for j in joints], answers_ns)
+
+
+def msg_to_command(msg: Float64MultiArray, joints: Sequence[str] = JOINT_NAMES) -> tuple[int, JointCommand]:
+    """The tick a command answers and the command; raises :class:`LayoutError` naming the problem."""
+    stamp, values = read_labelled_vector(msg, joints, stamped=True)
+    by_joint = dict(zip(joints, values, strict=True))
+    assert stamp is not None
+    return stamp, JointCommand.from_array(np.array([by_joint[j] for j in JOINT_NAMES]))
+
+
+# --- state ---
+def stamp_of(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ns_of(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def clock_msg(ns: int) -> Clock:
+    return Clock(clock=stamp_of(ns))
+
+
+def observation_to_msgs(obs: Observation, ns: int) -> tuple[JointState, Odometry]:
+    """/joint_states and /hopper/odom for one observation (odom pose in ``odom``, twist in ``base_link``)."""
+    joints = JointState()
+    joints.header.stamp = stamp_of(ns)
+    joints.name = list(JOINT_NAMES)
+    joints.position = [float(v) for v in obs.joint_positions]
+    joints.velocity = [float(v) for v in obs.joint_velocities]
+    odom = Odometry()
+    odom.header.stamp = stamp_of(ns)
+    odom.header.frame_id = ODOM_FRAME
+    odom.child_frame_id = BASE_FRAME
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in obs.position)
+    q.x, q.y, q.z, q.w = (float(v) for v in obs.orientation)
+    lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
+    lin.x, lin.y, lin.z = (float(v) for v in obs.linear_velocity)
+    ang.x, ang.y, ang.z = (float(v) for v in obs.angular_velocity)
+    return joints, odom
+
+
+def msgs_to_observation(joints: JointState, odom: Odometry) -> Observation:
+    """The observation carried by a /joint_states and /hopper/odom pair (same stamp)."""
+    if list(joints.name) != list(JOINT_NAMES):
+        raise LayoutError(f"joint_states names {list(joints.name)} differ from {list(JOINT_NAMES)}")
+    if len(joints.position) != 3 or len(joints.velocity) != 3:
+        raise LayoutError("joint_states needs 3 positions and 3 velocities")
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
+    return Observation(
+        time=ns_to_seconds(ns_of(joints.header.stamp)),
+        position=np.array([p.x, p.y, p.z]),
+        orientation=np.array([q.x, q.y, q.z, q.w]),
+        linear_velocity=np.array([lin.x, lin.y, lin.z]),
+        angular_velocity=np.array([ang.x, ang.y, ang.z]),
+        joint_positions=np.array(joints.position, dtype=float),
+        joint_velocities=np.array(joints.velocity, dtype=float),
+    )
+
+
+# --- bound ---
+@dataclass(frozen=True)
+class BoundMessage:
+    """The content of one /hopper/bound message (see :data:`BOUND_FIELDS`)."""
+
+    episode: int
+    bound: int
+    time_ns: int
+    state: np.ndarray
+    reward: float
+    steps: int
+    gains: Gains
+    fallen: bool
+    done: bool
+
+    def to_msg(self) -> Float64MultiArray:
+        values = [self.episode, self.bound, self.time_ns, *self.state, self.reward, self.steps,
+                  *self.gains.as_array(), float(self.fallen), float(self.done)]
+        return labelled_vector(BOUND_FIELDS, values)
+
+    @classmethod
+    def from_msg(cls, msg: Float64MultiArray) -> BoundMessage:
+        _, v = read_labelled_vector(msg, BOUND_FIELDS, stamped=False)
+        return cls(episode=int(v[0]), bound=int(v[1]), time_ns=int(v[2]), state=v[3:9].copy(), reward=float(v[9]),
+                   steps=int(v[10]), gains=Gains.from_array(v[11:14]), fallen=bool(v[14]), done=bool(v[15]))

@@ -1,0 +1,119 @@
+"""Parameter declaration with descriptors and validation, and a clean ``main()`` for every node."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One node parameter: default, meaning (with unit), and the values it accepts."""
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
+        if self.low is not None and self.high is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
+            elif isinstance(self.default, float):
+                d.floating_point_range = [FloatingPointRange(from_value=float(self.low), to_value=float(self.high),
+                                                             step=0.0)]
+        if self.choices:
+            d.additional_constraints = f"one of: {', '.join(self.choices)}"
+        return d
+
+    def check(self, value: Any) -> str | None:
+        """Why ``value`` is refused, or None (types and numeric ranges are also enforced by rclpy)."""
+        if self.choices and value not in self.choices:
+            return f"{self.name} must be one of {list(self.choices)}, got {value!r}"
+        if isinstance(value, float) and value != value:  # NaN passes range checks in some clients
+            return f"{self.name} must not be NaN"
+        numeric = isinstance(value, int | float) and not isinstance(value, bool)
+        if numeric and self.low is not None and self.high is not None and not self.low <= value <= self.high:
+            return f"{self.name}={value!r} is out of range [{self.low}, {self.high}]"
+        return None
+
+
+def declare_parameters(node: Node, specs: Sequence[ParamSpec],
+                       extra_check: Callable[[dict[str, Any]], str | None] | None = None) -> dict[str, Any]:
+    """Declare every spec with its descriptor, validate later sets, and return the initial values.
+
+    Initial values (from a params file or ``-p``) are checked like later sets; a bad one raises ValueError.
+    ``extra_check`` sees the whole would-be parameter set and returns a reason to refuse it, or None.
+    """
+    by_name = {s.name: s for s in specs}
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+    values = {s.name: node.get_parameter(s.name).value for s in specs}
+    for name, value in values.items():
+        reason = by_name[name].check(value)
+        if reason:
+            raise ValueError(reason)
+    if extra_check and (reason := extra_check(values)):
+        raise ValueError(reason)
+
+    def on_set(params: list[Parameter]) -> SetParametersResult:
+        proposed = dict(values)
+        for p in params:
+            if p.name in by_name:
+                reason = by_name[p.name].check(p.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+                proposed[p.name] = p.value
+        if extra_check and (reason := extra_check(proposed)):
+            return SetParametersResult(successful=False, reason=reason)
+        values.update(proposed)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
+             spin: Callable[[Node, SingleThreadedExecutor], None] | None = None) -> int:
+    """Init, build the node, spin until Ctrl-C or shutdown, and clean up quietly; returns an exit code.
+
+    A node that cannot start (bad parameters) prints one line naming the problem and returns 2.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    executor = SingleThreadedExecutor()
+    try:
+        node = make_node()
+        executor.add_node(node)
+        if spin is not None:
+            spin(node, executor)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
