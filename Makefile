@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PACKAGES := ros_ws/src/hopper_core
+PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_controller q_scheduler)
 PACKAGE_FILES := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 

@@ -226,6 +226,12 @@ class Episode:
         if self.step >= config.max_steps:
             self._finish(true_obs)
 
+    def stop(self) -> None:
+        """End the episode now (a reset was requested): the open bound closes incomplete."""
+        if not self.done:
+            self._pending = None
+            self._finish(self.sim.true_observation())
+
     def _finish(self, true_obs: Observation) -> None:
         self.done = True
         self.final = self.tracker.close(true_obs.time, fallen=self.fallen, complete=False)

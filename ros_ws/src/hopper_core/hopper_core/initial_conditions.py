@@ -15,6 +15,7 @@ was harder than a gentle drop too. docs/robot.md has the measurements behind thi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,7 +59,7 @@ class InitialCondition:
 
 def sample_initial_conditions(
     n: int,
-    seed: int,
+    seed: int | Sequence[int],
     tilt_sd: float = TILT_SD,
     max_tilt: float = MAX_TILT,
     drop_range: tuple[float, float] = DROP_RANGE,

@@ -28,10 +28,10 @@ class GainSchedule:
         if tag_ns == UNTAGGED:
             self._next = gains
             return "next bound"
+        self._tagged[tag_ns] = gains  # kept even if past: simulated time may restart at a new episode
         if tag_ns < self.now_ns:
             self.current = gains
             return "now"
-        self._tagged[tag_ns] = gains
         return "tagged"
 
     def has_gains_for(self, start_ns: int) -> bool:

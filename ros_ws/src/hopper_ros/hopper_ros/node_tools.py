@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -117,3 +118,30 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         executor.shutdown()
         rclpy.try_shutdown()
     return 0
+
+
+def prefer_sim_time(node: Node) -> None:
+    """Use simulated time (/clock) unless the user set ``use_sim_time`` (params file or ``-p``)."""
+    overrides = getattr(node, "_parameter_overrides", {})
+    if "use_sim_time" not in overrides:
+        node.set_parameters([Parameter("use_sim_time", value=True)])
+
+
+class RateLimitedLog:
+    """Warn at most once per ``period_s`` (wall time) per kind of problem, saying how many were suppressed."""
+
+    def __init__(self, logger: Any, period_s: float = 5.0) -> None:
+        self.logger, self.period_s = logger, period_s
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+
+    def warn(self, kind: str, text: str) -> None:
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        now = time.monotonic()
+        if now - self._last.get(kind, -1e9) < self.period_s:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+            return
+        extra = self._suppressed.pop(kind, 0)
+        self._last[kind] = now
+        self.logger.warning(text + (f" ({extra} more like this suppressed)" if extra else ""))

@@ -1,0 +1,22 @@
+"""hopper_ros: an ament_python package that is also pip-installable (editable) into the project's venv."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = "hopper_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="Hopper gain scheduling maintainers",
+    maintainer_email="maintainers@hopper-gains.dev",
+    description="Shared pieces of the hopper's ROS 2 nodes: topic and service names, QoS profiles, message layouts, parameter and main() helpers.",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+)

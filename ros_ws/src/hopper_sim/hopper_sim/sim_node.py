@@ -1,0 +1,309 @@
+"""hopper_sim_node: the PyBullet hopper of hopper_core, publishing its state with simulated time.
+
+Each control tick it publishes /clock, /joint_states and /hopper/odom (the measured state), then applies
+the controller's /hopper/joint_commands for that tick and steps the physics. At every decision (release,
+then every liftoff) it publishes /hopper/bound and takes the scheduler's answer on /hopper/gains.
+
+* lockstep (default): the sim waits for the command that answers each tick (``command_timeout_s`` of wall
+  time at most; then it applies the safe command, counts a timeout and goes on) and, at each decision, for
+  the scheduler's gains (``gains_timeout_s``). The graph is then deterministic: the same trajectory as
+  ``hopper_core.episode.run_episode`` for the same seed and gains.
+* realtime: ticks are paced by the wall clock; a command that has not arrived within the tick is late, the
+  previous command is reused and the late tick counted.
+
+Episodes run one after another from the configured initial conditions; simulated time restarts at 0 with
+each episode (like a simulator reset). The counters are published on /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from hopper_core import initial_conditions as sets
+from hopper_core.episode import Episode, EpisodeConfig, Tick
+from hopper_core.gains import HAND_TUNED
+from hopper_core.initial_conditions import InitialCondition, sample_initial_conditions
+from hopper_core.model import JOINT_NAMES
+from hopper_core.policy import scheduler_state
+from hopper_core.schedule import GainSchedule
+from hopper_core.sim import HopperSim
+from hopper_core.types import SAFE_COMMAND, JointCommand
+from hopper_ros import interfaces as hi
+from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
+
+PARAMS = [
+    ParamSpec("mode", "lockstep", "lockstep: wait for each command; realtime: paced by the wall clock",
+              choices=("lockstep", "realtime")),
+    ParamSpec("control_rate_hz", 200.0, "control ticks per simulated second (physics stays at 1 kHz); "
+              "must divide 1000 and be a multiple of 100", 200.0, 1000.0, read_only=True),
+    ParamSpec("command_timeout_s", 1.0, "lockstep: wall time to wait for a tick's command before the safe "
+              "command", 0.001, 60.0),
+    ParamSpec("gains_timeout_s", 0.5, "lockstep: wall time to wait for the scheduler's gains at a decision",
+              0.0, 60.0),
+    ParamSpec("wait_for_scheduler", True, "lockstep: wait for the scheduler's gains at each decision"),
+    ParamSpec("episodes", 0, "episodes to run, then exit (0 = run until stopped)", 0, 1_000_000_000),
+    ParamSpec("max_steps", 500, "reward steps (10 ms) per episode", 1, 100_000_000),
+    ParamSpec("conditions", "test", "initial conditions: the fixed test or training set, seeded random "
+              "draws, or the fixed ic_* parameters", choices=("test", "train", "random", "fixed")),
+    ParamSpec("first_condition", 0, "index of the condition for the first episode (episode e uses "
+              "first_condition + e)", 0, 1_000_000_000),
+    ParamSpec("seed", 0, "conditions=random: episode e draws from the seed sequence (seed, e)", 0, 2**31 - 1),
+    ParamSpec("ic_roll", 0.0, "conditions=fixed: initial body roll, rad", -1.5, 1.5),
+    ParamSpec("ic_pitch", 0.0, "conditions=fixed: initial body pitch, rad", -1.5, 1.5),
+    ParamSpec("ic_drop_height", 0.2, "conditions=fixed: foot clearance at release, m", 0.0, 2.0),
+    ParamSpec("ic_vx", 0.0, "conditions=fixed: initial velocity along x, m/s", -3.0, 3.0),
+    ParamSpec("ic_vy", 0.0, "conditions=fixed: initial velocity along y, m/s", -3.0, 3.0),
+    ParamSpec("peer_timeout_s", 0.0, "wall time to wait for a controller before giving up (0 = forever)",
+              0.0, 3600.0),
+    ParamSpec("gui", False, "open the PyBullet GUI (needs a display)", read_only=True),
+    ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
+]
+
+
+def _check(values: dict) -> str | None:
+    try:
+        EpisodeConfig(control_rate_hz=values["control_rate_hz"], max_steps=values["max_steps"])
+    except ValueError as exc:
+        return str(exc)
+    if sorted(values["joints"]) != sorted(JOINT_NAMES):
+        return f"joints must be a permutation of {list(JOINT_NAMES)}, got {values['joints']}"
+    return None
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__(hi.SIM_NODE)
+        prefer_sim_time(self)
+        self.values = declare_parameters(self, PARAMS, _check)
+        v = self.values
+        self.config = EpisodeConfig(control_rate_hz=v["control_rate_hz"], max_steps=v["max_steps"])
+        self.sim = HopperSim(self.config.robot, gui=v["gui"])
+        self.schedule = GainSchedule(HAND_TUNED)
+        self.log = RateLimitedLog(self.get_logger())
+        self.counts = {"ticks": 0, "command_timeouts": 0, "late_ticks": 0, "bad_commands": 0,
+                       "gains_timeouts": 0, "episodes": 0, "falls": 0}
+        self._commands: dict[int, JointCommand] = {}
+        self._last_command = SAFE_COMMAND
+        self._reset_requested = False
+        self._paused = False
+        self._now_ns = 0
+        self.clock_pub = self.create_publisher(Clock, hi.CLOCK_TOPIC, hi.CLOCK_QOS)
+        self.joints_pub = self.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
+        self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
+        self.bound_pub = self.create_publisher(Float64MultiArray, hi.BOUND_TOPIC, hi.BOUND_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command, hi.STATE_QOS)
+        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS)
+        self.create_service(Trigger, hi.RESET_SERVICE, self._on_reset)
+        self.create_service(SetBool, hi.PAUSE_SERVICE, self._on_pause)
+
+    def close(self) -> None:
+        self.sim.close()
+
+    # --- callbacks ---
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            stamp, command = hi.msg_to_command(msg, self.values["joints"])
+        except ValueError as exc:
+            self.counts["bad_commands"] += 1
+            self.log.warn("bad command", f"rejected a /hopper/joint_commands message ({exc}); the safe command "
+                                         "(hips still, no thrust) applies instead")
+            stamp = _stamp_or_none(msg)
+            if stamp is None:
+                return
+            command = SAFE_COMMAND
+        if stamp >= self._now_ns:
+            self._commands[stamp] = command
+
+    def _on_gains(self, msg: Float64MultiArray) -> None:
+        try:
+            gains, tag = hi.msg_to_gains(msg)
+        except ValueError as exc:
+            self.log.warn("bad gains", f"ignored a /hopper/gains message: {exc}")
+            return
+        self.schedule.offer(gains, tag)
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._reset_requested = True
+        response.success, response.message = True, "the current episode ends now; the next one starts"
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self._paused = request.data
+        response.success, response.message = True, "paused" if request.data else "running"
+        return response
+
+    # --- the loop ---
+    def run(self, executor: SingleThreadedExecutor) -> None:
+        """Wait for a controller, then run the configured episodes."""
+        self._wait_for_controller(executor)
+        episode = 0
+        while rclpy.ok() and (self.values["episodes"] == 0 or episode < self.values["episodes"]):
+            self._run_episode(executor, episode)
+            episode += 1
+        self._publish_diagnostics()
+        self.get_logger().info(f"done: {self.counts}")
+
+    def _wait_for_controller(self, executor: SingleThreadedExecutor) -> None:
+        def ready() -> bool:
+            return (self.count_subscribers(hi.JOINT_STATES_TOPIC) > 0
+                    and self.count_publishers(hi.JOINT_COMMANDS_TOPIC) > 0)
+
+        timeout = self.values["peer_timeout_s"] or math.inf
+        self.get_logger().info("waiting for a controller on /joint_states and /hopper/joint_commands")
+        if not self._spin_until(executor, ready, timeout):
+            raise ValueError(f"no controller appeared within peer_timeout_s = {timeout} s")
+        self.get_logger().info("controller found; starting")
+
+    def _condition(self, episode: int) -> InitialCondition:
+        v = self.values
+        index = v["first_condition"] + episode
+        if v["conditions"] == "test":
+            test = sets.test_set()
+            return test[index % len(test)]
+        if v["conditions"] == "train":
+            return sets.training_set(index + 1)[index]
+        if v["conditions"] == "random":
+            return sample_initial_conditions(1, [v["seed"], index], speed_sd=sets.SET_SPEED_SD)[0]
+        return InitialCondition(roll=v["ic_roll"], pitch=v["ic_pitch"], drop_height=v["ic_drop_height"],
+                                vx=v["ic_vx"], vy=v["ic_vy"])
+
+    def _run_episode(self, executor: SingleThreadedExecutor, episode: int) -> None:
+        ic = self._condition(episode)
+        run = Episode(self.sim, ic, self.config)
+        self.schedule.restart(0)
+        self._commands.clear()
+        self._reset_requested = False
+        lockstep = self.values["mode"] == "lockstep"
+        period = 1.0 / self.config.control_rate_hz
+        next_deadline = time.monotonic()
+        self.get_logger().info(f"episode {episode}: {ic}")
+        while (tick := run.next_tick()) is not None:
+            self._now_ns = tick.time_ns
+            self.schedule.advance(tick.time_ns)
+            if tick.decision is not None:
+                self._decide(executor, run, tick, episode, lockstep)
+            self._publish_state(tick)
+            if lockstep:
+                command = self._await_command(executor, tick.time_ns)
+            else:
+                command = self._await_command_realtime(executor, tick.time_ns, next_deadline + 0.8 * period)
+            run.apply(command)
+            self.counts["ticks"] += 1
+            if not lockstep:
+                next_deadline += period
+                self._spin_until(executor, lambda: False, next_deadline - time.monotonic())
+            while self._paused and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+                next_deadline = time.monotonic()
+            if self._reset_requested:
+                run.stop()
+        final = run.final
+        last = run.sim.observe()
+        self.bound_pub.publish(hi.BoundMessage(
+            episode=episode, bound=len(run.tracker.records), time_ns=run.sim.time_ns, state=scheduler_state(last),
+            reward=final.reward, steps=final.steps, gains=final.gains, fallen=run.fallen, done=True,
+        ).to_msg())
+        self.counts["episodes"] += 1
+        self.counts["falls"] += int(run.fallen)
+        self.get_logger().info(f"episode {episode}: total reward {run.total:.2f} in {run.step} steps"
+                               + (" (fell)" if run.fallen else ""))
+        self._publish_diagnostics()
+
+    def _decide(self, executor: SingleThreadedExecutor, run: Episode, tick: Tick, episode: int,
+                lockstep: bool) -> None:
+        decision, closed = tick.decision, tick.closed
+        assert decision is not None
+        self.bound_pub.publish(hi.BoundMessage(
+            episode=episode, bound=decision.bound, time_ns=decision.time_ns, state=decision.state,
+            reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
+            gains=closed.gains if closed else self.schedule.current, fallen=False, done=False,
+        ).to_msg())
+        waiting = lockstep and self.values["wait_for_scheduler"] and self.count_publishers(hi.GAINS_TOPIC) > 0
+        if waiting and not self._spin_until(executor, lambda: self.schedule.has_gains_for(decision.time_ns),
+                                            self.values["gains_timeout_s"]):
+            self.counts["gains_timeouts"] += 1
+            self.log.warn("gains timeout", f"no gains from a scheduler for bound {decision.bound} within "
+                                           f"{self.values['gains_timeout_s']} s; keeping {self.schedule.current}")
+        run.decide(self.schedule.begin_bound(decision.time_ns))
+
+    def _publish_state(self, tick: Tick) -> None:
+        joints, odom = hi.observation_to_msgs(tick.observation, tick.time_ns)
+        self.clock_pub.publish(hi.clock_msg(tick.time_ns))
+        self.joints_pub.publish(joints)
+        self.odom_pub.publish(odom)
+
+    def _await_command(self, executor: SingleThreadedExecutor, ns: int) -> JointCommand:
+        if self._spin_until(executor, lambda: ns in self._commands, self.values["command_timeout_s"]):
+            return self._take_command(ns)
+        self.counts["command_timeouts"] += 1
+        self.log.warn("command timeout", f"no command for the tick at {ns * 1e-9:.3f} s within "
+                                         f"{self.values['command_timeout_s']} s: applied the safe command")
+        return SAFE_COMMAND
+
+    def _await_command_realtime(self, executor: SingleThreadedExecutor, ns: int, deadline: float) -> JointCommand:
+        if self._spin_until(executor, lambda: ns in self._commands, deadline - time.monotonic()):
+            return self._take_command(ns)
+        self.counts["late_ticks"] += 1
+        self.log.warn("late tick", f"the command for the tick at {ns * 1e-9:.3f} s was late: reused the previous")
+        return self._last_command
+
+    def _take_command(self, ns: int) -> JointCommand:
+        command = self._commands.pop(ns)
+        for stale in [t for t in self._commands if t <= ns]:
+            del self._commands[stale]
+        self._last_command = command
+        return command
+
+    def _spin_until(self, executor: SingleThreadedExecutor, done: Callable[[], bool], timeout: float) -> bool:
+        """Process callbacks until ``done()`` or ``timeout`` seconds of wall time pass; True if done."""
+        deadline = time.monotonic() + max(0.0, timeout)
+        while not done():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            if not rclpy.ok():
+                raise ExternalShutdownException()
+            executor.spin_once(timeout_sec=min(remaining, 0.1))
+        return True
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name=f"{hi.SIM_NODE}: lockstep and timing", hardware_id="hopper_sim",
+                                  level=DiagnosticStatus.OK)
+        problems = self.counts["command_timeouts"] + self.counts["late_ticks"] + self.counts["bad_commands"]
+        if problems:
+            status.level = DiagnosticStatus.WARN
+        status.message = "ok" if not problems else f"{problems} ticks without a valid command in time"
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = hi.stamp_of(self._now_ns)
+        self.diag_pub.publish(array)
+
+
+def _stamp_or_none(msg: Float64MultiArray) -> int | None:
+    """The stamp of a command whose values are bad, if the stamp itself is readable."""
+    if msg.layout.data_offset != 1 or not msg.data:
+        return None
+    stamp = float(msg.data[0])
+    return int(stamp) if np.isfinite(stamp) and stamp >= 0 and stamp == math.floor(stamp) else None
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimNode, args, spin=lambda node, executor: node.run(executor))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""q_scheduler_node: chooses and publishes controller gains at every bound of the hopper."""

@@ -1,0 +1,27 @@
+"""q_scheduler: an ament_python package that is also pip-installable (editable) into the project's venv."""
+
+from setuptools import find_packages, setup
+
+PACKAGE = "q_scheduler"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    maintainer="Hopper gain scheduling maintainers",
+    maintainer_email="maintainers@hopper-gains.dev",
+    description="q_scheduler_node: chooses and publishes controller gains at every bound of the hopper.",
+    license="Apache-2.0",
+    python_requires=">=3.11",
+    entry_points={
+        "console_scripts": [
+            "q_scheduler_node = q_scheduler.scheduler_node:main",
+        ],
+    },
+)

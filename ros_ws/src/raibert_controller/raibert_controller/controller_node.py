@@ -1,0 +1,177 @@
+"""raibert_controller_node: the Raibert law of hopper_core on ROS topics.
+
+Subscribes /joint_states and /hopper/odom (paired by stamp), /hopper/gains; publishes one
+/hopper/joint_commands message per state, stamped with the tick it answers. At the start of a bound (a
+liftoff its phase detector sees, or t = 0 of an episode) it waits for the scheduler's gains tagged with that
+time, up to ``gains_timeout_s`` of wall time, so the graph runs the same trajectory as the in-process runner.
+The live gains are the parameters ``k_foot``, ``kp_att``, ``kd_att``: received gains are applied by
+setting them, through the same validation as a ``param set``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from hopper_core.controller import ControllerParams, RaibertController
+from hopper_core.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.model import JOINT_NAMES
+from hopper_core.phase import LIFTOFF
+from hopper_core.schedule import GainSchedule
+from hopper_core.types import Observation
+from hopper_ros import interfaces as hi
+from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
+
+PARAMS = [
+    ParamSpec("k_foot", HAND_TUNED.k_foot, "foot placement gain, s (m of foot offset per m/s of speed error)",
+              *GAIN_RANGES["k_foot"]),
+    ParamSpec("kp_att", HAND_TUNED.kp_att, "stance attitude gain, 1/s (hip rad/s per rad of tilt)",
+              *GAIN_RANGES["kp_att"]),
+    ParamSpec("kd_att", HAND_TUNED.kd_att, "stance attitude rate gain (hip rad/s per rad/s of body rate)",
+              *GAIN_RANGES["kd_att"]),
+    ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
+    ParamSpec("desired_velocity_x", 0.0, "speed command along odom x, m/s", -2.0, 2.0),
+    ParamSpec("desired_velocity_y", 0.0, "speed command along odom y, m/s", -2.0, 2.0),
+    ParamSpec("target_apex_height", 0.75, "body height at the top of flight, m", 0.65, 1.0),
+    ParamSpec("kp_flight", 20.0, "flight hip servo, 1/s (hip rad/s per rad of angle error)", 1.0, 100.0),
+    ParamSpec("wait_for_gains", True, "at a bound start, wait for the scheduler's tagged gains (lockstep)"),
+    ParamSpec("gains_timeout_s", 0.5, "wall time to wait for a scheduler's gains before keeping the current",
+              0.0, 10.0),
+]
+
+
+def _check_joints(values: dict) -> str | None:
+    if sorted(values["joints"]) != sorted(JOINT_NAMES):
+        return f"joints must be a permutation of {list(JOINT_NAMES)}, got {values['joints']}"
+    return None
+
+
+class ControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__(hi.CONTROLLER_NODE)
+        prefer_sim_time(self)
+        self.values = declare_parameters(self, PARAMS, _check_joints)
+        self.add_post_set_parameters_callback(self._on_params_set)
+        self.controller = RaibertController(self._controller_params(), self._param_gains())
+        self.schedule = GainSchedule(self.controller.gains)
+        self.log = RateLimitedLog(self.get_logger())
+        self._joints: dict[int, JointState] = {}
+        self._odom: dict[int, Odometry] = {}
+        self._last_ns: int | None = None
+        self._waiting: tuple[int, Observation, float] | None = None  # (stamp, observation, wall deadline)
+        self.commands = self.create_publisher(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, hi.STATE_QOS)
+        self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS)
+        self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS)
+        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS)
+        self.create_timer(0.01, self._check_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"ready; gains {self.controller.gains}; waiting for /joint_states")
+
+    # --- parameters ---
+    def _controller_params(self) -> ControllerParams:
+        v = self.values
+        return ControllerParams(
+            desired_velocity=(v["desired_velocity_x"], v["desired_velocity_y"]),
+            target_apex_height=v["target_apex_height"], kp_flight=v["kp_flight"],
+        )
+
+    def _param_gains(self) -> Gains:
+        return Gains(*(float(self.values[n]) for n in GAIN_NAMES))
+
+    def _on_params_set(self, params: list[Parameter]) -> None:
+        names = {p.name for p in params}
+        if names & set(GAIN_NAMES):
+            self.controller.set_gains(self._param_gains())
+        if names - set(GAIN_NAMES) - {"wait_for_gains", "gains_timeout_s", "use_sim_time"}:
+            self.controller.params = self._controller_params()  # read afresh at every tick
+
+    def _apply_gains(self, gains: Gains) -> None:
+        """Make ``gains`` the live parameters (validated like any parameter set)."""
+        if gains == self.controller.gains:
+            return
+        result = self.set_parameters([Parameter(n, value=float(v)) for n, v in zip(GAIN_NAMES, gains.as_array(),
+                                                                                    strict=True)])
+        for r in result:
+            if not r.successful:
+                self.log.warn("gains", f"gains {gains} refused: {r.reason}")
+
+    # --- messages ---
+    def _on_gains(self, msg: Float64MultiArray) -> None:
+        try:
+            gains, tag = hi.msg_to_gains(msg)
+        except ValueError as exc:
+            self.log.warn("bad gains", f"ignored a /hopper/gains message: {exc}; keeping {self.controller.gains}")
+            return
+        if self.schedule.offer(gains, tag) == "now":
+            self._apply_gains(gains)
+        self._check_wait()
+
+    def _on_joints(self, msg: JointState) -> None:
+        self._joints[hi.ns_of(msg.header.stamp)] = msg
+        self._pair()
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self._odom[hi.ns_of(msg.header.stamp)] = msg
+        self._pair()
+
+    def _pair(self) -> None:
+        if self._waiting is not None:
+            return
+        for ns in sorted(set(self._joints) & set(self._odom)):
+            joints, odom = self._joints.pop(ns), self._odom.pop(ns)
+            try:
+                obs = hi.msgs_to_observation(joints, odom)
+            except ValueError as exc:
+                self.log.warn("bad state", f"ignored a state at {ns} ns: {exc}")
+                continue
+            self._start_tick(ns, obs)
+            if self._waiting is not None:
+                break
+        for store in (self._joints, self._odom):  # bound the halves of pairs still waiting for their twin
+            while len(store) > 50:
+                del store[next(iter(store))]
+
+    def _start_tick(self, ns: int, obs: Observation) -> None:
+        if self._last_ns is None or ns < self._last_ns:  # first state, or a new episode (time went back)
+            self.controller.reset(obs.time)
+            self.schedule.restart(ns)
+        self._last_ns = ns
+        self.schedule.advance(ns)
+        events = self.controller.observe(obs)
+        bound_start = ns == 0 or LIFTOFF in events
+        if bound_start and self.values["wait_for_gains"] and not self.schedule.has_gains_for(ns) \
+                and self.count_publishers(hi.GAINS_TOPIC) > 0:
+            self._waiting = (ns, obs, time.monotonic() + self.values["gains_timeout_s"])
+            return
+        self._finish_tick(ns, obs, bound_start)
+
+    def _check_wait(self) -> None:
+        if self._waiting is None:
+            return
+        ns, obs, deadline = self._waiting
+        if self.schedule.has_gains_for(ns) or time.monotonic() >= deadline:
+            if not self.schedule.has_gains_for(ns):
+                self.log.warn("gains timeout", f"no gains for the bound at {ns * 1e-9:.3f} s; "
+                                               f"keeping {self.controller.gains}")
+            self._waiting = None
+            self._finish_tick(ns, obs, bound_start=True)
+            self._pair()
+
+    def _finish_tick(self, ns: int, obs: Observation, bound_start: bool) -> None:
+        if bound_start:
+            self._apply_gains(self.schedule.begin_bound(ns))
+        command = self.controller.command(obs)
+        self.commands.publish(hi.command_to_msg(command, ns, self.values["joints"]))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
