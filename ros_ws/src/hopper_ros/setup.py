@@ -16,7 +16,7 @@ setup(
     zip_safe=False,
     maintainer="Hopper gain scheduling maintainers",
     maintainer_email="maintainers@hopper-gains.dev",
-    description="Shared pieces of the hopper's ROS 2 nodes: topic and service names, QoS profiles, message layouts, parameter and main() helpers.",
+    description="Shared pieces of the hopper ROS 2 nodes: names, QoS profiles, message layouts, node helpers.",
     license="Apache-2.0",
     python_requires=">=3.11",
 )

@@ -16,7 +16,7 @@ setup(
     zip_safe=False,
     maintainer="Hopper gain scheduling maintainers",
     maintainer_email="maintainers@hopper-gains.dev",
-    description="hopper_sim_node: the PyBullet hopper simulation on ROS 2 topics, with simulated time, lockstep and realtime modes.",
+    description="hopper_sim_node: the PyBullet hopper on ROS 2 topics with simulated time.",
     license="Apache-2.0",
     python_requires=">=3.11",
     entry_points={
