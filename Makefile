@@ -5,8 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_controller q_scheduler)
-PACKAGE_FILES := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
+PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_controller q_scheduler hopper_bringup)
+PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
 .PHONY: demo test bench lint urdf lock clean venv
@@ -21,7 +21,7 @@ $(STAMP): requirements.txt $(PACKAGE_FILES)
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m hopper_core.demo
+	$(VENV)/bin/hopper demo
 
 test: $(STAMP)
 	$(PY) -m ruff check .

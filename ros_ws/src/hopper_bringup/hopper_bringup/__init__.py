@@ -1,0 +1,1 @@
+"""hopper_bringup: the graph's YAML configuration and the `hopper` command (launch, demo, topic, node, param)."""

@@ -1,0 +1,139 @@
+"""Start the three nodes as separate OS processes, prefix their output, stop them cleanly.
+
+What ``ros2 launch`` would do, for machines without the launch packages: each node runs its real
+executable (``<prefix>/lib/<package>/<executable>``, where ``ros2 run`` looks) with
+``--ros-args --params-file CONFIG``. Ctrl-C or SIGTERM is forwarded to every node as SIGINT; a node still
+running after a grace period gets SIGTERM, then SIGKILL.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hopper_bringup.config import NODES
+
+
+def find_executable(package: str, executable: str) -> Path:
+    """``<prefix>/lib/<package>/<executable>`` for the running environment or an AMENT_PREFIX_PATH entry."""
+    prefixes = [sys.prefix, *filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep))]
+    for prefix in prefixes:
+        candidate = Path(prefix) / "lib" / package / executable
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    raise FileNotFoundError(f"executable {executable} of package {package} not found under "
+                            f"{', '.join(str(Path(p) / 'lib' / package) for p in prefixes)}")
+
+
+def graph_environment(base: dict[str, str] | None = None) -> dict[str, str]:
+    """A copy of the environment for the nodes: DDS kept on this host unless the user said otherwise."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    command: list[str]
+    process: subprocess.Popen
+    tail: deque = field(default_factory=lambda: deque(maxlen=20))
+
+
+class Launcher:
+    """The running graph. ``show(line)`` decides which output lines are printed (all, by default)."""
+
+    def __init__(self, config: Path, node_args: dict[str, Sequence[str]] | None = None,
+                 nodes: Sequence[str] = tuple(NODES), env: dict[str, str] | None = None,
+                 show: Callable[[str, str], bool] = lambda _node, _line: True) -> None:
+        self.config, self.node_args, self.nodes = config, node_args or {}, list(nodes)
+        self.env = graph_environment(env)
+        self.show = show
+        self.procs: list[NodeProcess] = []
+        self._lock = threading.Lock()
+        self._width = max(len(n) for n in self.nodes)
+
+    def start(self) -> None:
+        for name in self.nodes:
+            package, executable, _ = NODES[name]
+            command = [str(find_executable(package, executable)), "--ros-args", "--params-file", str(self.config),
+                       *self.node_args.get(name, ())]
+            process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                       stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
+            node = NodeProcess(name, command, process)
+            self.procs.append(node)
+            threading.Thread(target=self._pump, args=(node,), daemon=True).start()
+
+    def _pump(self, node: NodeProcess) -> None:
+        assert node.process.stdout is not None
+        for line in node.process.stdout:
+            line = line.rstrip("\n")
+            node.tail.append(line)
+            if self.show(node.name, line):
+                with self._lock:
+                    print(f"[{node.name:<{self._width}}] {line}", flush=True)
+
+    def poll(self) -> NodeProcess | None:
+        """The first node that has exited, if any."""
+        return next((p for p in self.procs if p.process.poll() is not None), None)
+
+    def stop(self, grace_s: float = 5.0) -> None:
+        """SIGINT to every node still running, then SIGTERM and SIGKILL for those that linger."""
+        for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            alive = [p for p in self.procs if p.process.poll() is None]
+            if not alive:
+                return
+            for p in alive:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.process.pid, sig)
+            deadline = time.monotonic() + wait
+            for p in alive:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+
+    def run(self, until: Callable[[], bool] = lambda: False) -> int:
+        """Start, then supervise until Ctrl-C/SIGTERM, ``until()``, or a node exits; returns the exit code.
+
+        0 on a requested stop or when the simulation finished its episodes; otherwise the failing node's code.
+        """
+        stop_requested = threading.Event()
+
+        def request_stop(_sig: int, _frame: object) -> None:
+            stop_requested.set()
+
+        previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self.start()
+            code = 0
+            while not stop_requested.is_set() and not until():
+                exited = self.poll()
+                if exited is not None:
+                    code = self._report_exit(exited)
+                    break
+                stop_requested.wait(0.05)
+            return code
+        finally:
+            self.stop()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+    def _report_exit(self, node: NodeProcess) -> int:
+        code = node.process.returncode
+        if code == 0:
+            print(f"[launch] {node.name} finished; stopping the graph", flush=True)
+            return 0
+        reason = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+        print(f"[launch] {node.name} died ({reason}); stopping the graph. Its last output:", file=sys.stderr)
+        for line in node.tail:
+            print(f"[launch]   {line}", file=sys.stderr)
+        return code if code > 0 else 1
