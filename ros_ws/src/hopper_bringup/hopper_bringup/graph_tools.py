@@ -95,25 +95,39 @@ class GraphClient:
             rclpy.spin_once(self.node, timeout_sec=0.05)
         return done()
 
+    def _stable(self, snapshot: Callable[[], Any], minimum_s: float = 1.5, quiet_s: float = 1.0) -> Any:
+        """Discovery has no end signal: wait at least ``minimum_s`` and until nothing new shows for ``quiet_s``."""
+        start = changed = time.monotonic()
+        last = snapshot()
+        while time.monotonic() - start < DISCOVERY_S * 2:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+            now, current = time.monotonic(), snapshot()
+            if current != last:
+                last, changed = current, now
+            elif current and now - start >= minimum_s and now - changed >= quiet_s:
+                break
+        return last
+
     # --- nodes and topics ---
     def node_names(self) -> list[str]:
-        self._settle(lambda: False, 0.5)
-        names = {f"{ns.rstrip('/')}/{n}" for n, ns in self.node.get_node_names_and_namespaces() if n != "hopper_cli"}
-        return sorted(names)
+        def names() -> list[str]:
+            found = self.node.get_node_names_and_namespaces()
+            return sorted({f"{ns.rstrip('/')}/{n}" for n, ns in found if n != "hopper_cli"})
+
+        return self._stable(names)
 
     def topics(self) -> dict[str, list[str]]:
-        self._settle(lambda: False, 0.5)
-        return {name: types for name, types in sorted(self.node.get_topic_names_and_types())}
+        return self._stable(lambda: dict(sorted(self.node.get_topic_names_and_types())))
 
-    def _topic_type(self, topic: str) -> str:
+    def _topic_type(self, topic: str, timeout: float = 10.0) -> str:
         found: dict[str, list[str]] = {}
 
         def known() -> bool:
             found.update(dict(self.node.get_topic_names_and_types()))
             return topic in found
 
-        if not self._settle(known):
-            raise GraphError(f"topic {topic} does not appear to be published yet")
+        if not self._settle(known, timeout):
+            raise GraphError(f"topic {topic} does not appear to be published (waited {timeout:g} s)")
         return found[topic][0]
 
     def _qos_for(self, topic: str) -> QoSProfile:
@@ -127,7 +141,7 @@ class GraphClient:
 
     def echo(self, topic: str, count: int, timeout: float, out: Callable[[str], None] = print) -> int:
         """Print ``count`` messages (0 = until Ctrl-C or ``timeout``); returns how many were printed."""
-        cls = message_class(self._topic_type(topic))
+        cls = message_class(self._topic_type(topic, timeout if timeout > 0 else 10.0))
         received: list[Any] = []
         self.node.create_subscription(cls, topic, received.append, self._qos_for(topic))
         printed, deadline = 0, time.monotonic() + timeout if timeout > 0 else float("inf")

@@ -48,7 +48,7 @@ ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 
 # --- QoS: every topic whose loss would change a result is RELIABLE ---
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/joint_states, /hopper/odom, /hopper/joint_commands: one message per control tick, none may be lost."""
 GAINS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -109,6 +109,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError:
+        # rclpy can fail to take a message while Ctrl-C shuts the context down; that is a shutdown, not a crash
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             close = getattr(node, "close", None)

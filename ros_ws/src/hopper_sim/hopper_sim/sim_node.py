@@ -68,6 +68,8 @@ PARAMS = [
     ParamSpec("ic_vy", 0.0, "conditions=fixed: initial velocity along y, m/s", -3.0, 3.0),
     ParamSpec("peer_timeout_s", 0.0, "wall time to wait for a controller before giving up (0 = forever)",
               0.0, 3600.0),
+    ParamSpec("start_paused", False, "wait for a call of ~/pause (data: false) before the first episode, "
+              "so recorders and test observers can connect first"),
     ParamSpec("gui", False, "open the PyBullet GUI (needs a display)", read_only=True),
     ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
 ]
@@ -98,7 +100,7 @@ class SimNode(Node):
         self._commands: dict[int, JointCommand] = {}
         self._last_command = SAFE_COMMAND
         self._reset_requested = False
-        self._paused = False
+        self._paused = bool(self.values["start_paused"])
         self._now_ns = 0
         self.clock_pub = self.create_publisher(Clock, hi.CLOCK_TOPIC, hi.CLOCK_QOS)
         self.joints_pub = self.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
@@ -148,8 +150,11 @@ class SimNode(Node):
 
     # --- the loop ---
     def run(self, executor: SingleThreadedExecutor) -> None:
-        """Wait for a controller, then run the configured episodes."""
-        self._wait_for_controller(executor)
+        """Wait for the peers, then run the configured episodes."""
+        self._wait_for_peers(executor)
+        if self._paused:
+            self.get_logger().info(f"paused: call {hi.PAUSE_SERVICE} with data: false to start")
+            self._spin_until(executor, lambda: not self._paused, math.inf)
         episode = 0
         while rclpy.ok() and (self.values["episodes"] == 0 or episode < self.values["episodes"]):
             self._run_episode(executor, episode)
@@ -157,16 +162,22 @@ class SimNode(Node):
         self._publish_diagnostics()
         self.get_logger().info(f"done: {self.counts}")
 
-    def _wait_for_controller(self, executor: SingleThreadedExecutor) -> None:
+    def _wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
+        """Wait until a controller (and, with wait_for_scheduler, a scheduler) is connected to every topic."""
+        peers = "a controller" + (" and a scheduler" if self.values["wait_for_scheduler"] else "")
+
         def ready() -> bool:
-            return (self.count_subscribers(hi.JOINT_STATES_TOPIC) > 0
-                    and self.count_publishers(hi.JOINT_COMMANDS_TOPIC) > 0)
+            controller = (self.count_subscribers(hi.JOINT_STATES_TOPIC) > 0
+                          and self.count_subscribers(hi.ODOM_TOPIC) > 0
+                          and self.count_publishers(hi.JOINT_COMMANDS_TOPIC) > 0)
+            scheduler = (self.count_subscribers(hi.BOUND_TOPIC) > 0 and self.count_publishers(hi.GAINS_TOPIC) > 0)
+            return controller and (scheduler or not self.values["wait_for_scheduler"])
 
         timeout = self.values["peer_timeout_s"] or math.inf
-        self.get_logger().info("waiting for a controller on /joint_states and /hopper/joint_commands")
+        self.get_logger().info(f"waiting for {peers} (wait_for_scheduler:=false runs without a scheduler)")
         if not self._spin_until(executor, ready, timeout):
-            raise ValueError(f"no controller appeared within peer_timeout_s = {timeout} s")
-        self.get_logger().info("controller found; starting")
+            raise ValueError(f"{peers} did not appear within peer_timeout_s = {timeout} s")
+        self.get_logger().info("peers found; starting")
 
     def _condition(self, episode: int) -> InitialCondition:
         v = self.values

@@ -1,0 +1,183 @@
+"""Run the real node executables as subprocesses on an isolated DDS domain, and watch them from the test.
+
+* Every graph gets a ROS domain of its own, reserved the way ros-jazzy-domain-coordinator does it: by
+  holding a localhost port per domain id for as long as the graph runs, so parallel runs never share one.
+* DDS stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+* Waiting is always on a condition with a deadline; teardown stops every process (SIGINT, then SIGTERM,
+  SIGKILL) even when the test failed, and removes Fast DDS shared memory left by killed processes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from hopper_bringup.config import default_config_path
+from hopper_bringup.launcher import Launcher
+
+VENV_BIN = Path(sys.prefix) / "bin"
+DOMAIN_PORT_BASE = 22119  # domain_coordinator's base port
+
+
+@contextlib.contextmanager
+def reserved_domain() -> Iterator[int]:
+    """A ROS domain id no other graph on this machine uses while the context is open."""
+    ids = list(range(1, 101))
+    random.Random(os.getpid()).shuffle(ids)
+    for domain in ids:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            sock.bind(("127.0.0.1", DOMAIN_PORT_BASE + domain))
+        except OSError:
+            sock.close()
+            continue
+        try:
+            yield domain
+        finally:
+            sock.close()
+        return
+    raise RuntimeError("no free ROS domain id")
+
+
+def write_config(directory: Path, overrides: dict[str, dict[str, Any]]) -> Path:
+    """The default config with some parameters changed, as a new YAML file."""
+    config = yaml.safe_load(default_config_path().read_text())
+    for node, params in overrides.items():
+        config[node]["ros__parameters"].update(params)
+    path = directory / "hopper.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def wait_for(condition: Callable[[], bool], timeout: float, what: str, spin: Callable[[], None] | None = None) -> None:
+    """Wait until ``condition()``, spinning ``spin`` meanwhile; fail naming ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.01)
+
+
+class Observer:
+    """An rclpy node in the test process, on the graph's domain, in a context of its own."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = Node("test_observer", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self) -> None:
+        self.executor.spin_once(timeout_sec=0.02)
+
+    def wait_for(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        wait_for(condition, timeout, what, self.spin)
+
+    def start_sim(self, timeout: float = 60.0) -> None:
+        """Once every subscription of this observer is matched, unpause the simulation (started paused)."""
+        from std_srvs.srv import SetBool
+
+        from hopper_ros import interfaces as hi
+
+        subscriptions = list(self.node.subscriptions)
+        self.wait_for(lambda: all(s.get_publisher_count() > 0 for s in subscriptions), timeout,
+                      "the observer's subscriptions to match the graph's publishers")
+        client = self.node.create_client(SetBool, hi.PAUSE_SERVICE)
+        self.wait_for(client.service_is_ready, timeout, "the simulation's pause service")
+        # A response can be lost while the service's side of discovery completes (Fast DDS); the call is
+        # idempotent, so ask again until one answer arrives.
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(SetBool.Request(data=False))
+            try:
+                self.wait_for(future.done, min(3.0, max(0.1, deadline - time.monotonic())), "the pause service")
+                return
+            except AssertionError:
+                if time.monotonic() > deadline:
+                    raise
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+class Graph:
+    """Nodes launched from a config (by :class:`Launcher`, which runs the real executables)."""
+
+    def __init__(self, domain: int, config: Path, nodes: tuple[str, ...]) -> None:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.output: list[str] = []
+        self.launcher = Launcher(config, nodes=nodes, env=env, show=self._keep)
+        self.launcher.start()
+
+    def _keep(self, node: str, line: str) -> bool:
+        self.output.append(f"[{node}] {line}")
+        return False
+
+    def stop(self) -> None:
+        self.launcher.stop()
+
+    def exit_codes(self) -> dict[str, int | None]:
+        return {p.name: p.process.poll() for p in self.launcher.procs}
+
+
+@contextlib.contextmanager
+def running_graph(overrides: dict[str, dict[str, Any]] | None = None,
+                  nodes: tuple[str, ...] = ("hopper_sim", "raibert_controller", "q_scheduler")
+                  ) -> Iterator[tuple[Graph, Observer, Path]]:
+    """Start the graph on a reserved domain and an observer on it; always clean up."""
+    overrides = {node: dict(params) for node, params in (overrides or {}).items()}
+    overrides.setdefault("hopper_sim", {}).setdefault("start_paused", True)  # the test calls start_sim()
+    with reserved_domain() as domain, tempfile.TemporaryDirectory(prefix="hopper_graph_") as tmp:
+        config = write_config(Path(tmp), overrides)
+        observer = Observer(domain)
+        graph = Graph(domain, config, nodes)
+        try:
+            yield graph, observer, config
+        except BaseException:
+            print("\n".join(graph.output[-60:]))
+            raise
+        finally:
+            observer.close()
+            graph.stop()
+            clean_shared_memory()
+
+
+def clean_shared_memory() -> None:
+    """Remove Fast DDS shared-memory segments of processes that are gone."""
+    tool = VENV_BIN / "fastdds"
+    if tool.exists():
+        subprocess.run([str(tool), "shm", "clean"], capture_output=True, timeout=30, check=False)
+
+
+def processes_with(text: str) -> list[int]:
+    """PIDs whose command line contains ``text`` (to prove nothing is left behind)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if text in (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace"):
+                    pids.append(int(entry.name))
+            except OSError:
+                continue
+    return [p for p in pids if p != os.getpid()]
