@@ -236,3 +236,38 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
     for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
         assert f"[{node}" in output  # output is prefixed with the node's name
     wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
+
+
+def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from hopper_bringup.launcher import find_executable
+
+    controller = str(find_executable("raibert_controller", "raibert_controller_node"))
+    hopper = str(Path(sys.prefix) / "bin" / "hopper")
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        config = write_config(tmp_path, {})
+        node = subprocess.Popen([controller, "--ros-args", "--params-file", str(config), "-p", "k_foot:=0.1"],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            def live_k_foot() -> str:
+                return subprocess.run([hopper, "param", "get", "raibert_controller", "k_foot"], env=env,
+                                      capture_output=True, text=True, timeout=60).stdout.strip()
+
+            wait_for(lambda: live_k_foot() == "Double value is: 0.1", 60, "the lone controller's k_foot")
+            assert node.poll() is None  # it waits politely for a simulation instead of exiting
+            node.send_signal(signal.SIGINT)
+            output, _ = node.communicate(timeout=30)
+        finally:
+            if node.poll() is None:
+                node.kill()
+        assert node.returncode == 0 and "Traceback" not in output
+        bad = subprocess.run([controller, "--ros-args", "-p", "kp_att:=1000.0"], env=env, capture_output=True,
+                             text=True, timeout=60)
+    assert bad.returncode == 2
+    assert bad.stderr.strip().count("\n") == 0 and "kp_att" in bad.stderr and "out of range" in bad.stderr

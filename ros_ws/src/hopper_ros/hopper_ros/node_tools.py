@@ -10,6 +10,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -62,12 +63,15 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     """
     by_name = {s.name: s for s in specs}
     for spec in specs:
-        node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        try:
+            node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except ParameterException as exc:  # an override (params file or -p) of the wrong type or range
+            raise ValueError(f"{node.get_name()}: parameter {spec.name}: {exc}") from None
     values = {s.name: node.get_parameter(s.name).value for s in specs}
     for name, value in values.items():
         reason = by_name[name].check(value)
         if reason:
-            raise ValueError(reason)
+            raise ValueError(f"{node.get_name()}: {reason}")
     if extra_check and (reason := extra_check(values)):
         raise ValueError(reason)
 
