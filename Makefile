@@ -28,7 +28,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 bench: $(STAMP)
-	$(PY) bench/bench_core.py
+	$(PY) bench/bench_core.py && $(PY) bench/bench_graph.py
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
