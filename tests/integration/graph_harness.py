@@ -28,6 +28,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from hopper_bringup.config import default_config_path
+from hopper_bringup.graph_tools import start_simulation
 from hopper_bringup.launcher import Launcher
 
 VENV_BIN = Path(sys.prefix) / "bin"
@@ -94,26 +95,7 @@ class Observer:
 
     def start_sim(self, timeout: float = 60.0) -> None:
         """Once every subscription of this observer is matched, unpause the simulation (started paused)."""
-        from std_srvs.srv import SetBool
-
-        from hopper_ros import interfaces as hi
-
-        subscriptions = list(self.node.subscriptions)
-        self.wait_for(lambda: all(s.get_publisher_count() > 0 for s in subscriptions), timeout,
-                      "the observer's subscriptions to match the graph's publishers")
-        client = self.node.create_client(SetBool, hi.PAUSE_SERVICE)
-        self.wait_for(client.service_is_ready, timeout, "the simulation's pause service")
-        # A response can be lost while the service's side of discovery completes (Fast DDS); the call is
-        # idempotent, so ask again until one answer arrives.
-        deadline = time.monotonic() + timeout
-        while True:
-            future = client.call_async(SetBool.Request(data=False))
-            try:
-                self.wait_for(future.done, min(3.0, max(0.1, deadline - time.monotonic())), "the pause service")
-                return
-            except AssertionError:
-                if time.monotonic() > deadline:
-                    raise
+        start_simulation(self.node, self.spin, timeout)
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -231,13 +231,37 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
         finally:
             observer.close()
             if launch.poll() is None:
-                launch.kill()
+                launch.kill()  # its nodes get SIGTERM from the kernel when it dies (PR_SET_PDEATHSIG)
             clean_shared_memory()
     assert launch.returncode == 0, output
     assert "Traceback" not in output
     for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
         assert f"[{node}" in output  # output is prefixed with the node's name
     wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
+
+
+def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    hopper = str(Path(sys.prefix) / "bin" / "hopper")
+    with reserved_domain() as domain:
+        config = write_config(tmp_path, {"hopper_sim": {"episodes": 0}})
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        launch = subprocess.Popen([hopper, "launch", "--config", str(config)], env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)
+        try:
+            wait_for(lambda: len(set(processes_with(str(config))) - {launch.pid}) == 3, 60, "the three nodes")
+            launch.send_signal(signal.SIGKILL)  # no chance to clean up
+            launch.wait(timeout=10)
+            wait_for(lambda: not processes_with(str(config)), 20, "the orphaned nodes to exit")
+        finally:
+            for pid in processes_with(str(config)):
+                os.kill(pid, signal.SIGKILL)
+            clean_shared_memory()
 
 
 def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):

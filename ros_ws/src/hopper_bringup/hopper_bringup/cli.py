@@ -52,13 +52,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """Launch the graph headless in lockstep, print a table of the first N hops from /hopper/bound, stop."""
+    import rclpy
     from std_msgs.msg import Float64MultiArray
 
-    from hopper_bringup.graph_tools import GraphClient
+    from hopper_bringup.graph_tools import GraphClient, start_simulation
     from hopper_ros import interfaces as hi
 
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
     node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes))
+    node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused once this command listens
     launcher = Launcher(_config(args), node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
     rows: list[hi.BoundMessage] = []
     finished = threading.Event()
@@ -81,7 +83,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 finished.set()
 
         client.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, on_bound, hi.BOUND_QOS)
-        spin = threading.Thread(target=_spin_until, args=(client, finished), daemon=True)
+
+        def listen() -> None:
+            start_simulation(client.node, lambda: rclpy.spin_once(client.node, timeout_sec=0.05))
+            _spin_until(client, finished)
+
+        spin = threading.Thread(target=listen, daemon=True)
         spin.start()
         code = launcher.run(until=finished.is_set)
         finished.set()

@@ -69,6 +69,42 @@ def _scalar(value: Any) -> str:
     return str(value.item() if hasattr(value, "item") else value)
 
 
+def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
+    """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched.
+
+    So nothing the node listens to is missed at the start. A service response can be lost while the
+    service's side of discovery completes (Fast DDS); the call is idempotent, so it is repeated until one
+    answer arrives.
+    """
+    from std_srvs.srv import SetBool
+
+    from hopper_ros import interfaces as hi
+
+    def wait(condition: Callable[[], bool], seconds: float, what: str) -> None:
+        deadline = time.monotonic() + seconds
+        while not condition():
+            if time.monotonic() > deadline:
+                raise GraphError(f"timed out after {seconds:g} s waiting for {what}")
+            spin()
+
+    deadline = time.monotonic() + timeout
+    subscriptions = list(node.subscriptions)
+    wait(lambda: all(s.get_publisher_count() > 0 for s in subscriptions), timeout, "the graph's publishers")
+    client = node.create_client(SetBool, hi.PAUSE_SERVICE)
+    try:
+        wait(client.service_is_ready, max(0.1, deadline - time.monotonic()), f"{hi.PAUSE_SERVICE}")
+        while True:
+            future = client.call_async(SetBool.Request(data=False))
+            try:
+                wait(future.done, min(3.0, max(0.1, deadline - time.monotonic())), f"{hi.PAUSE_SERVICE}")
+                return
+            except GraphError:
+                if time.monotonic() > deadline:
+                    raise
+    finally:
+        node.destroy_client(client)
+
+
 class GraphClient:
     """A short-lived node that asks the graph questions."""
 

@@ -34,6 +34,14 @@ def find_executable(package: str, executable: str) -> Path:
                             f"{', '.join(str(Path(p) / 'lib' / package) for p in prefixes)}")
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM if the launcher dies, even by SIGKILL (Linux prctl)."""
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 def graph_environment(base: dict[str, str] | None = None) -> dict[str, str]:
     """A copy of the environment for the nodes: DDS kept on this host unless the user said otherwise."""
     env = dict(os.environ if base is None else base)
@@ -69,7 +77,8 @@ class Launcher:
             command = [str(find_executable(package, executable)), "--ros-args", "--params-file", str(self.config),
                        *self.node_args.get(name, ())]
             process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
+                                       stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
+                                       preexec_fn=_die_with_parent)
             node = NodeProcess(name, command, process)
             self.procs.append(node)
             threading.Thread(target=self._pump, args=(node,), daemon=True).start()
