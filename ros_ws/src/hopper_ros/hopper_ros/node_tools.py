@@ -153,3 +153,68 @@ class RateLimitedLog:
         extra = self._suppressed.pop(kind, 0)
         self._last[kind] = now
         self.logger.warning(text + (f" ({extra} more like this suppressed)" if extra else ""))
+
+
+class SubscriptionPoller:
+    """Wait on a few subscriptions alone and hand their messages to the subscriptions' own callbacks.
+
+    A lockstep node waits for one message per tick. Spinning the executor for that rebuilds a wait set of
+    every entity of the node (parameter services, timers, QoS event handlers) each time, which costs more
+    than the DDS round trip itself; a wait set holding just these subscriptions (and Ctrl-C) does not. The
+    executor still serves everything else whenever the node spins it.
+    """
+
+    def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        from rclpy.signals import SignalHandlerGuardCondition
+
+        self._subs = list(subscriptions)
+        self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 1, 0, 0, 0, 0, node.context.handle)
+        self._sigint = SignalHandlerGuardCondition(context=node.context)
+
+    @staticmethod
+    def _take(sub: Any) -> bool:
+        with sub.handle:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:
+            return False
+        sub.callback(taken[0])
+        return True
+
+    def _drain(self) -> bool:
+        delivered = False
+        for sub in self._subs:
+            while self._take(sub):
+                delivered = True
+        return delivered
+
+    def poll(self, timeout_s: float) -> bool:
+        """Deliver every message waiting now, or wait up to ``timeout_s`` for some; True if any came."""
+        if self._drain():
+            return True
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self._subs:
+            ws.add_subscription(sub.handle)
+        ws.add_guard_condition(self._sigint.handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))
+        if self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
+            raise ExternalShutdownException()
+        return self._drain()
+
+    def destroy(self) -> None:
+        self._sigint.destroy()
+
+
+def spin_with_poller(node: Node, executor: SingleThreadedExecutor, poller: SubscriptionPoller,
+                     every_tick: Callable[[], None] = lambda: None, service_period_s: float = 0.02) -> None:
+    """Run a node on its hot subscriptions, letting the executor serve the rest every ``service_period_s``."""
+    serviced = time.monotonic()
+    while True:
+        poller.poll(service_period_s)
+        every_tick()
+        now = time.monotonic()
+        if now - serviced >= service_period_s:
+            serviced = now
+            for _ in range(10):
+                executor.spin_once(timeout_sec=0)

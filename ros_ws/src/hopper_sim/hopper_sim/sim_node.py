@@ -42,7 +42,14 @@ from hopper_core.schedule import GainSchedule
 from hopper_core.sim import HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand
 from hopper_ros import interfaces as hi
-from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
+from hopper_ros.node_tools import (
+    ParamSpec,
+    RateLimitedLog,
+    SubscriptionPoller,
+    declare_parameters,
+    prefer_sim_time,
+    run_node,
+)
 
 PARAMS = [
     ParamSpec("mode", "lockstep", "lockstep: wait for each command; realtime: paced by the wall clock",
@@ -107,12 +114,16 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
         self.bound_pub = self.create_publisher(Float64MultiArray, hi.BOUND_TOPIC, hi.BOUND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command, hi.STATE_QOS)
+        commands = self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command,
+                                            hi.STATE_QOS)
+        self._command_poller = SubscriptionPoller(self, [commands])
+        self._serviced_at = time.monotonic()
         self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS)
         self.create_service(Trigger, hi.RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, hi.PAUSE_SERVICE, self._on_pause)
 
     def close(self) -> None:
+        self._command_poller.destroy()
         self.sim.close()
 
     # --- callbacks ---
@@ -258,7 +269,7 @@ class SimNode(Node):
         self.odom_pub.publish(odom)
 
     def _await_command(self, executor: SingleThreadedExecutor, ns: int) -> JointCommand:
-        if self._spin_until(executor, lambda: ns in self._commands, self.values["command_timeout_s"]):
+        if self._poll_commands(executor, ns, time.monotonic() + self.values["command_timeout_s"]):
             return self._take_command(ns)
         self.counts["command_timeouts"] += 1
         self.log.warn("command timeout", f"no command for the tick at {ns * 1e-9:.3f} s within "
@@ -266,7 +277,7 @@ class SimNode(Node):
         return SAFE_COMMAND
 
     def _await_command_realtime(self, executor: SingleThreadedExecutor, ns: int, deadline: float) -> JointCommand:
-        if self._spin_until(executor, lambda: ns in self._commands, deadline - time.monotonic()):
+        if self._poll_commands(executor, ns, deadline):
             return self._take_command(ns)
         self.counts["late_ticks"] += 1
         self.log.warn("late tick", f"the command for the tick at {ns * 1e-9:.3f} s was late: reused the previous")
@@ -278,6 +289,21 @@ class SimNode(Node):
             del self._commands[stale]
         self._last_command = command
         return command
+
+    def _poll_commands(self, executor: SingleThreadedExecutor, ns: int, deadline: float) -> bool:
+        """Wait for the command answering tick ``ns`` on the command subscription alone (see
+        :class:`SubscriptionPoller`); every 20 ms the executor serves the rest (services, parameters, gains)."""
+        while ns not in self._commands:
+            now = time.monotonic()
+            if now >= deadline:
+                return False
+            if now - self._serviced_at > 0.02:
+                self._serviced_at = now
+                for _ in range(10):
+                    executor.spin_once(timeout_sec=0)
+                continue
+            self._command_poller.poll(min(deadline - now, 0.02))
+        return True
 
     def _spin_until(self, executor: SingleThreadedExecutor, done: Callable[[], bool], timeout: float) -> bool:
         """Process callbacks until ``done()`` or ``timeout`` seconds of wall time pass; True if done."""

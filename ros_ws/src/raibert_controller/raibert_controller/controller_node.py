@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 
 from nav_msgs.msg import Odometry
-from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -26,7 +26,15 @@ from hopper_core.phase import LIFTOFF
 from hopper_core.schedule import GainSchedule
 from hopper_core.types import Observation
 from hopper_ros import interfaces as hi
-from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
+from hopper_ros.node_tools import (
+    ParamSpec,
+    RateLimitedLog,
+    SubscriptionPoller,
+    declare_parameters,
+    prefer_sim_time,
+    run_node,
+    spin_with_poller,
+)
 
 PARAMS = [
     ParamSpec("k_foot", HAND_TUNED.k_foot, "foot placement gain, s (m of foot offset per m/s of speed error)",
@@ -66,10 +74,11 @@ class ControllerNode(Node):
         self._last_ns: int | None = None
         self._waiting: tuple[int, Observation, float] | None = None  # (stamp, observation, wall deadline)
         self.commands = self.create_publisher(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, hi.STATE_QOS)
-        self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS)
-        self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS)
-        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS)
-        self.create_timer(0.01, self._check_wait, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.poller = SubscriptionPoller(self, [
+            self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS),
+            self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS),
+            self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS),
+        ])
         self.get_logger().info(f"ready; gains {self.controller.gains}; waiting for /joint_states")
 
     # --- parameters ---
@@ -169,8 +178,16 @@ class ControllerNode(Node):
         self.commands.publish(hi.command_to_msg(command, ns, self.values["joints"]))
 
 
+    def spin(self, executor: SingleThreadedExecutor) -> None:
+        """Serve the state and gains topics on their own wait set (fast), the rest through the executor."""
+        spin_with_poller(self, executor, self.poller, every_tick=self._check_wait)
+
+    def close(self) -> None:
+        self.poller.destroy()
+
+
 def main(args: list[str] | None = None) -> int:
-    return run_node(ControllerNode, args)
+    return run_node(ControllerNode, args, spin=lambda node, executor: node.spin(executor))
 
 
 if __name__ == "__main__":
