@@ -181,17 +181,12 @@ class SubscriptionPoller:
         sub.callback(taken[0])
         return True
 
-    def _drain(self) -> bool:
-        delivered = False
-        for sub in self._subs:
-            while self._take(sub):
-                delivered = True
-        return delivered
-
     def poll(self, timeout_s: float) -> bool:
-        """Deliver every message waiting now, or wait up to ``timeout_s`` for some; True if any came."""
-        if self._drain():
-            return True
+        """Wait up to ``timeout_s`` until a subscription has a message, and deliver one from each that has.
+
+        Returns True if any message was delivered. Only ready subscriptions are asked, so no take comes back
+        empty (an empty take costs as much as a full one).
+        """
         ws = self._wait_set
         ws.clear_entities()
         for sub in self._subs:
@@ -200,7 +195,12 @@ class SubscriptionPoller:
         ws.wait(max(0, int(timeout_s * 1e9)))
         if self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
             raise ExternalShutdownException()
-        return self._drain()
+        ready = ws.get_ready_entities("subscription")
+        delivered = False
+        for sub in self._subs:
+            if sub.handle.pointer in ready:
+                delivered |= self._take(sub)
+        return delivered
 
     def destroy(self) -> None:
         self._sigint.destroy()

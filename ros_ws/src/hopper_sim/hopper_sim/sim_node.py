@@ -264,9 +264,9 @@ class SimNode(Node):
 
     def _publish_state(self, tick: Tick) -> None:
         joints, odom = hi.observation_to_msgs(tick.observation, tick.time_ns)
-        self.clock_pub.publish(hi.clock_msg(tick.time_ns))
         self.joints_pub.publish(joints)
         self.odom_pub.publish(odom)
+        self.clock_pub.publish(hi.clock_msg(tick.time_ns))  # last: the controller needs the state, not the clock
 
     def _await_command(self, executor: SingleThreadedExecutor, ns: int) -> JointCommand:
         if self._poll_commands(executor, ns, time.monotonic() + self.values["command_timeout_s"]):
