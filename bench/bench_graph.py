@@ -8,8 +8,9 @@ Three measurements, run one after another on reserved DDS domains kept on this h
   needs at least one round trip (state out, command back), so ``round trips/s / control_rate_hz`` is the
   highest real-time factor a lockstep graph could reach here.
 * Lockstep graph: simulated seconds per wall second of sim + controller + scheduler over two 5 s episodes,
-  from the /clock stamps seen by an observer (simulated time restarts at 0 each episode, so the advance is
-  accumulated per episode). Targets: >= 2x real time, and >= 50% of the round-trip ceiling.
+  from the /hopper/bound messages an observer receives (the first release to the last episode end). The
+  observer does not take /clock here: on 2 cores, taking 600 messages a second would slow the graph it
+  measures. Targets: >= 2x real time, and >= 50% of the round-trip ceiling.
 * Realtime graph: one 60 s episode paced by the wall clock; the share of ticks whose command was late
   (``late_ticks / ticks`` from /diagnostics). Target: < 0.5%.
 
@@ -203,6 +204,7 @@ class GraphRun:
 
     clocks: list[tuple[float, int]] = field(default_factory=list)
     bounds: list[hi.BoundMessage] = field(default_factory=list)
+    bound_times: list[float] = field(default_factory=list)
     counters: list[dict[str, int]] = field(default_factory=list)
 
     def on_clock(self, msg: Clock) -> None:
@@ -210,6 +212,7 @@ class GraphRun:
 
     def on_bound(self, msg: Float64MultiArray) -> None:
         self.bounds.append(hi.BoundMessage.from_msg(msg))
+        self.bound_times.append(time.perf_counter())
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -225,10 +228,17 @@ class GraphRun:
         return next(c for c in self.counters if c.get("episodes", 0) >= episodes)
 
     def sim_seconds(self) -> float:
-        return sim_advance_ns([ns for _, ns in self.clocks]) * 1e-9
+        """Simulated time from the first release to the last episode end (from /hopper/bound: light to watch)."""
+        return sum(b.time_ns for b in self.bounds if b.done) * 1e-9
 
     def wall_seconds(self) -> float:
-        return self.clocks[-1][0] - self.clocks[0][0] if len(self.clocks) > 1 else 0.0
+        last_done = max(i for i, b in enumerate(self.bounds) if b.done)
+        return self.bound_times[last_done] - self.bound_times[0]
+
+    def clock_pace(self) -> float:
+        """Simulated seconds per wall second seen on /clock (a sanity check of realtime pacing)."""
+        wall = self.clocks[-1][0] - self.clocks[0][0] if len(self.clocks) > 1 else 0.0
+        return sim_advance_ns([ns for _, ns in self.clocks]) * 1e-9 / wall if wall else float("nan")
 
 
 def sim_advance_ns(stamps: Sequence[int]) -> int:
@@ -236,12 +246,17 @@ def sim_advance_ns(stamps: Sequence[int]) -> int:
     return sum(b - a if b >= a else b for a, b in itertools.pairwise(stamps))
 
 
-def run_graph(overrides: dict[str, dict[str, Any]], episodes: int, timeout: float) -> GraphRun:
-    """Run the three nodes with ``overrides`` until ``episodes`` episodes are reported (``timeout`` s of wall)."""
+def run_graph(overrides: dict[str, dict[str, Any]], episodes: int, timeout: float, clock: bool) -> GraphRun:
+    """Run the three nodes with ``overrides`` until ``episodes`` episodes are reported (``timeout`` s of wall).
+
+    With ``clock``, the observer also takes every /clock message; that costs CPU the graph shares (2 cores),
+    so the lockstep speed is measured without it, from /hopper/bound alone.
+    """
     run = GraphRun()
     with running_graph(overrides) as (_graph, observer, _config):
         node = observer.node
-        node.create_subscription(Clock, hi.CLOCK_TOPIC, run.on_clock, hi.CLOCK_QOS)
+        if clock:
+            node.create_subscription(Clock, hi.CLOCK_TOPIC, run.on_clock, hi.CLOCK_QOS)
         node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, run.on_bound, hi.BOUND_QOS)
         node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, run.on_diagnostics, 10)
         observer.start_sim()
@@ -255,7 +270,7 @@ def default_control_rate() -> float:
 
 
 def measure_lockstep(round_trips_per_s: float, control_rate: float) -> tuple[dict[str, float], GraphRun]:
-    run = run_graph(LOCKSTEP_OVERRIDES, episodes=2, timeout=300.0)
+    run = run_graph(LOCKSTEP_OVERRIDES, episodes=2, timeout=300.0, clock=False)
     sim, wall = run.sim_seconds(), run.wall_seconds()
     factor = sim / wall
     return {"lockstep_graph_realtime_factor": factor, "lockstep_sim_s": sim, "lockstep_wall_s": wall,
@@ -263,7 +278,7 @@ def measure_lockstep(round_trips_per_s: float, control_rate: float) -> tuple[dic
 
 
 def measure_realtime() -> tuple[dict[str, float], GraphRun]:
-    run = run_graph(REALTIME_OVERRIDES, episodes=1, timeout=120.0)
+    run = run_graph(REALTIME_OVERRIDES, episodes=1, timeout=120.0, clock=True)
     counters = run.final_counters(1)
     ticks, late = counters["ticks"], counters["late_ticks"]
     return {"realtime_late_tick_fraction": late / ticks if ticks else float("nan"), "realtime_ticks": ticks,
@@ -301,7 +316,7 @@ def report(r: dict[str, Any], control_rate: float, lockstep: GraphRun, realtime:
     print("  in-process (bench_core)      " + (f"{inprocess:8.2f}x" if inprocess is not None else "     n/a"))
     print(f"  realtime late ticks           {late:8.3%}   ({r['realtime_late_ticks']} of {r['realtime_ticks']})  "
           f"target < {TARGET_LATE_FRACTION:.1%}  {verdict(late < TARGET_LATE_FRACTION)}")
-    realtime_pace = realtime.sim_seconds() / realtime.wall_seconds() if realtime.wall_seconds() else float("nan")
+    realtime_pace = realtime.clock_pace()
     print(f"  realtime pace (sanity)        {realtime_pace:8.3f}x")
     print(describe_run("lockstep", lockstep, 2))
     print(describe_run("realtime", realtime, 1))
