@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from typing import Any
 
@@ -96,11 +98,17 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              spin: Callable[[Node, SingleThreadedExecutor], None] | None = None) -> int:
     """Init, build the node, spin until Ctrl-C or shutdown, and clean up quietly; returns an exit code.
 
-    A node that cannot start (bad parameters) prints one line naming the problem and returns 2.
+    A node that cannot start (bad parameters) prints one line naming the problem and returns 2. The node's
+    own ``close()`` (if it has one) always runs first, so whatever must be saved is saved. After Ctrl-C,
+    rclpy has already shut the context down, and destroying DDS entities then can crash inside the
+    middleware (seen here as an occasional SIGSEGV in ``destroy_publisher``; rclpy has a history of such
+    shutdown races), so in that case the process ends at once with exit code 0, leaving the entities to the
+    operating system.
     """
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
     executor = SingleThreadedExecutor()
+    code = 0
     try:
         node = make_node()
         executor.add_node(node)
@@ -112,20 +120,26 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         pass
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        code = 2
     except RuntimeError:
         # rclpy can fail to take a message while Ctrl-C shuts the context down; that is a shutdown, not a crash
         if rclpy.ok():
             raise
     finally:
+        interrupted = not rclpy.ok()
         if node is not None:
             close = getattr(node, "close", None)
             if close is not None:
                 close()
+        if interrupted:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+        if node is not None:
             node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 def prefer_sim_time(node: Node) -> None:
@@ -165,11 +179,10 @@ class SubscriptionPoller:
     """
 
     def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation
         from rclpy.signals import SignalHandlerGuardCondition
 
         self._subs = list(subscriptions)
-        self._wait_set = rclpy_implementation.WaitSet(len(self._subs), 1, 0, 0, 0, 0, node.context.handle)
+        self._context = node.context
         self._sigint = SignalHandlerGuardCondition(context=node.context)
 
     @staticmethod
@@ -185,17 +198,25 @@ class SubscriptionPoller:
         """Wait up to ``timeout_s`` until a subscription has a message, and deliver one from each that has.
 
         Returns True if any message was delivered. Only ready subscriptions are asked, so no take comes back
-        empty (an empty take costs as much as a full one).
+        empty (an empty take costs as much as a full one). As in rclpy's executor, every handle is held for
+        the wait, so a shutdown (Ctrl-C) cannot free one under it.
         """
-        ws = self._wait_set
-        ws.clear_entities()
-        for sub in self._subs:
-            ws.add_subscription(sub.handle)
-        ws.add_guard_condition(self._sigint.handle)
-        ws.wait(max(0, int(timeout_s * 1e9)))
-        if self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
-            raise ExternalShutdownException()
-        ready = ws.get_ready_entities("subscription")
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        with ExitStack() as held:
+            for sub in self._subs:
+                held.enter_context(sub.handle)
+            held.enter_context(self._sigint.handle)
+            held.enter_context(self._context.handle)
+            ws = rclpy_implementation.WaitSet(len(self._subs), 1, 0, 0, 0, 0, self._context.handle)
+            ws.clear_entities()
+            for sub in self._subs:
+                ws.add_subscription(sub.handle)
+            ws.add_guard_condition(self._sigint.handle)
+            ws.wait(max(0, int(timeout_s * 1e9)))
+            if not self._context.ok() or self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
+                raise ExternalShutdownException()
+            ready = ws.get_ready_entities("subscription")
         delivered = False
         for sub in self._subs:
             if sub.handle.pointer in ready:
