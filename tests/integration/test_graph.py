@@ -47,7 +47,11 @@ def collect_bounds(observer, bounds: list) -> None:
 def test_lockstep_graph_reproduces_the_in_process_trajectory():
     """Same seed, same (random, per-bound) gains: body pose within 1e-9 over a 5 s episode."""
     case = 3
-    overrides = {"hopper_sim": {"episodes": 1, "first_condition": case},
+    # generous timeouts: on a loaded machine a timeout (safe command, kept gains) would be a legitimate
+    # difference; the protocol itself must never make one
+    overrides = {"hopper_sim": {"episodes": 1, "first_condition": case, "command_timeout_s": 30.0,
+                                "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0},
                  "q_scheduler": {"policy": "random", "seed": 11}}
     poses: dict[int, np.ndarray] = {}
     bounds: list[hi.BoundMessage] = []

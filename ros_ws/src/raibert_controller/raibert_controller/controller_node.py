@@ -153,8 +153,9 @@ class ControllerNode(Node):
         self.schedule.advance(ns)
         events = self.controller.observe(obs)
         bound_start = ns == 0 or LIFTOFF in events
-        if bound_start and self.values["wait_for_gains"] and not self.schedule.has_gains_for(ns) \
-                and self.count_publishers(hi.GAINS_TOPIC) > 0:
+        # wait_for_gains means "a scheduler answers every decision": wait even if its publisher is not
+        # discovered yet (at the start it may not be), up to gains_timeout_s
+        if bound_start and self.values["wait_for_gains"] and not self.schedule.has_gains_for(ns):
             self._waiting = (ns, obs, time.monotonic() + self.values["gains_timeout_s"])
             return
         self._finish_tick(ns, obs, bound_start)
