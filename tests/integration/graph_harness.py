@@ -80,7 +80,8 @@ def wait_for(condition: Callable[[], bool], timeout: float, what: str, spin: Cal
 class Observer:
     """An rclpy node in the test process, on the graph's domain, in a context of its own."""
 
-    def __init__(self, domain: int) -> None:
+    def __init__(self, domain: int, alive: Callable[[], None] = lambda: None) -> None:
+        self.alive = alive  # raises if the graph under observation has lost a node
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain)
         self.node = Node("test_observer", context=self.context)
@@ -91,7 +92,11 @@ class Observer:
         self.executor.spin_once(timeout_sec=0.02)
 
     def wait_for(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
-        wait_for(condition, timeout, what, self.spin)
+        def spin() -> None:
+            self.alive()
+            self.spin()
+
+        wait_for(condition, timeout, what, spin)
 
     def start_sim(self, timeout: float = 60.0) -> None:
         """Once every subscription of this observer is matched, unpause the simulation (started paused)."""
@@ -122,6 +127,13 @@ class Graph:
     def exit_codes(self) -> dict[str, int | None]:
         return {p.name: p.process.poll() for p in self.launcher.procs}
 
+    def check_alive(self) -> None:
+        """Fail at once, with the node's last output, if a node died (instead of waiting for a timeout)."""
+        for node in self.launcher.procs:
+            code = node.process.poll()
+            if code not in (None, 0):
+                raise AssertionError(f"{node.name} exited with code {code}:\n" + "\n".join(node.tail))
+
 
 @contextlib.contextmanager
 def running_graph(overrides: dict[str, dict[str, Any]] | None = None,
@@ -132,8 +144,10 @@ def running_graph(overrides: dict[str, dict[str, Any]] | None = None,
     overrides.setdefault("hopper_sim", {}).setdefault("start_paused", True)  # the test calls start_sim()
     with reserved_domain() as domain, tempfile.TemporaryDirectory(prefix="hopper_graph_") as tmp:
         config = write_config(Path(tmp), overrides)
-        observer = Observer(domain)
+        graph_ref: list[Graph] = []
+        observer = Observer(domain, alive=lambda: graph_ref and graph_ref[0].check_alive())
         graph = Graph(domain, config, nodes)
+        graph_ref.append(graph)
         try:
             yield graph, observer, config
         except BaseException:

@@ -50,7 +50,7 @@ PARAMS = [
     ParamSpec("kp_flight", 20.0, "flight hip servo, 1/s (hip rad/s per rad of angle error)", 1.0, 100.0),
     ParamSpec("wait_for_gains", True, "at a bound start, wait for the scheduler's tagged gains (lockstep)"),
     ParamSpec("gains_timeout_s", 0.5, "wall time to wait for a scheduler's gains before keeping the current",
-              0.0, 10.0),
+              0.0, 60.0),
 ]
 
 
