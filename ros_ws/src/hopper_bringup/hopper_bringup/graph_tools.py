@@ -192,7 +192,11 @@ class GraphClient:
         """Message rate over wall time, like ``ros2 topic hz``: average, min/max period, std dev."""
         cls = message_class(self._topic_type(topic))
         stamps: list[float] = []
-        self.node.create_subscription(cls, topic, lambda _m: stamps.append(time.monotonic()), self._qos_for(topic))
+        sub = self.node.create_subscription(cls, topic, lambda _m: stamps.append(time.monotonic()),
+                                            self._qos_for(topic))
+        if not self._settle(lambda: sub.get_publisher_count() > 0, 10.0):  # listen only once connected
+            raise GraphError(f"could not connect to a publisher of {topic}")
+        stamps.clear()
         deadline = time.monotonic() + duration
         while time.monotonic() < deadline:
             rclpy.spin_once(self.node, timeout_sec=0.05)
