@@ -11,7 +11,8 @@ Three measurements, run one after another on reserved DDS domains kept on this h
   from the /hopper/bound messages an observer receives (the first release to the last episode end). The
   observer does not take /clock here: on 2 cores, taking 600 messages a second would slow the graph it
   measures. Targets: >= 2x real time, and >= 50% of the round-trip ceiling.
-* Realtime graph: one 60 s episode paced by the wall clock; the share of ticks whose command was late
+* Realtime graph: one 60 s episode paced by the wall clock (the same light observer); the share of ticks
+  whose command was late
   (``late_ticks / ticks`` from /diagnostics). Target: < 0.5%.
 
 The figures are merged into bench/results/latest.json, which bench_core.py wrote earlier in the same
@@ -23,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import itertools
 import json
 import os
 import signal
@@ -31,7 +31,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,7 +42,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.config import default_config_path
@@ -62,7 +61,9 @@ PING_TOPIC = "/bench/ping"
 PONG_TOPIC = "/bench/pong"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 LOCKSTEP_OVERRIDES = {"hopper_sim": {"episodes": 2}}
-REALTIME_OVERRIDES = {"hopper_sim": {"mode": "realtime", "episodes": 1, "max_steps": 6000}}
+# as `hopper launch --mode realtime` sets it: in realtime nobody waits for the scheduler's gains
+REALTIME_OVERRIDES = {"hopper_sim": {"mode": "realtime", "episodes": 1, "max_steps": 6000},
+                      "raibert_controller": {"wait_for_gains": False}}
 TARGET_LOCKSTEP_REALTIME = 2.0  # x real time
 TARGET_FRACTION_OF_CEILING = 0.50  # lockstep real-time factor / round-trip ceiling
 TARGET_LATE_FRACTION = 0.005  # realtime: late ticks / ticks
@@ -200,15 +201,11 @@ def measure_round_trips(warmup: int, count: int) -> dict[str, float]:
 # --- the graph ---
 @dataclass
 class GraphRun:
-    """What an observer saw of one graph run: /clock (wall time of receipt, ns), bounds, counters."""
+    """What an observer saw of one graph run: bounds (with wall time of receipt) and the sim's counters."""
 
-    clocks: list[tuple[float, int]] = field(default_factory=list)
     bounds: list[hi.BoundMessage] = field(default_factory=list)
     bound_times: list[float] = field(default_factory=list)
     counters: list[dict[str, int]] = field(default_factory=list)
-
-    def on_clock(self, msg: Clock) -> None:
-        self.clocks.append((time.perf_counter(), hi.ns_of(msg.clock)))
 
     def on_bound(self, msg: Float64MultiArray) -> None:
         self.bounds.append(hi.BoundMessage.from_msg(msg))
@@ -235,28 +232,16 @@ class GraphRun:
         last_done = max(i for i, b in enumerate(self.bounds) if b.done)
         return self.bound_times[last_done] - self.bound_times[0]
 
-    def clock_pace(self) -> float:
-        """Simulated seconds per wall second seen on /clock (a sanity check of realtime pacing)."""
-        wall = self.clocks[-1][0] - self.clocks[0][0] if len(self.clocks) > 1 else 0.0
-        return sim_advance_ns([ns for _, ns in self.clocks]) * 1e-9 / wall if wall else float("nan")
 
-
-def sim_advance_ns(stamps: Sequence[int]) -> int:
-    """Simulated ns covered by a /clock sequence: positive steps summed; a step back is a new episode from 0."""
-    return sum(b - a if b >= a else b for a, b in itertools.pairwise(stamps))
-
-
-def run_graph(overrides: dict[str, dict[str, Any]], episodes: int, timeout: float, clock: bool) -> GraphRun:
+def run_graph(overrides: dict[str, dict[str, Any]], episodes: int, timeout: float) -> GraphRun:
     """Run the three nodes with ``overrides`` until ``episodes`` episodes are reported (``timeout`` s of wall).
 
-    With ``clock``, the observer also takes every /clock message; that costs CPU the graph shares (2 cores),
-    so the lockstep speed is measured without it, from /hopper/bound alone.
+    The observer takes /hopper/bound and /diagnostics only: taking every /clock message would cost CPU the
+    graph shares (2 cores) and slow what is measured.
     """
     run = GraphRun()
     with running_graph(overrides) as (_graph, observer, _config):
         node = observer.node
-        if clock:
-            node.create_subscription(Clock, hi.CLOCK_TOPIC, run.on_clock, hi.CLOCK_QOS)
         node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, run.on_bound, hi.BOUND_QOS)
         node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, run.on_diagnostics, 10)
         observer.start_sim()
@@ -270,7 +255,7 @@ def default_control_rate() -> float:
 
 
 def measure_lockstep(round_trips_per_s: float, control_rate: float) -> tuple[dict[str, float], GraphRun]:
-    run = run_graph(LOCKSTEP_OVERRIDES, episodes=2, timeout=300.0, clock=False)
+    run = run_graph(LOCKSTEP_OVERRIDES, episodes=2, timeout=300.0)
     sim, wall = run.sim_seconds(), run.wall_seconds()
     factor = sim / wall
     return {"lockstep_graph_realtime_factor": factor, "lockstep_sim_s": sim, "lockstep_wall_s": wall,
@@ -278,7 +263,7 @@ def measure_lockstep(round_trips_per_s: float, control_rate: float) -> tuple[dic
 
 
 def measure_realtime() -> tuple[dict[str, float], GraphRun]:
-    run = run_graph(REALTIME_OVERRIDES, episodes=1, timeout=120.0, clock=True)
+    run = run_graph(REALTIME_OVERRIDES, episodes=1, timeout=120.0)
     counters = run.final_counters(1)
     ticks, late = counters["ticks"], counters["late_ticks"]
     return {"realtime_late_tick_fraction": late / ticks if ticks else float("nan"), "realtime_ticks": ticks,
@@ -291,10 +276,10 @@ def verdict(ok: bool) -> str:
 
 
 def describe_run(name: str, run: GraphRun, episodes: int) -> str:
-    """Cross-checks: /clock messages seen against ticks simulated, and the counters that flag waiting."""
+    """Cross-checks: the ticks simulated and the counters that flag waiting or lateness."""
     c = run.final_counters(episodes)
     falls = sum(b.fallen for b in run.bounds if b.done)
-    return (f"  {name}: {len(run.clocks)} /clock msgs seen of {c['ticks']} ticks, command_timeouts "
+    return (f"  {name}: {c['ticks']} ticks, command_timeouts "
             f"{c['command_timeouts']}, gains_timeouts {c['gains_timeouts']}, late_ticks {c['late_ticks']}, "
             f"bad_commands {c['bad_commands']}, falls {falls}")
 
@@ -316,7 +301,7 @@ def report(r: dict[str, Any], control_rate: float, lockstep: GraphRun, realtime:
     print("  in-process (bench_core)      " + (f"{inprocess:8.2f}x" if inprocess is not None else "     n/a"))
     print(f"  realtime late ticks           {late:8.3%}   ({r['realtime_late_ticks']} of {r['realtime_ticks']})  "
           f"target < {TARGET_LATE_FRACTION:.1%}  {verdict(late < TARGET_LATE_FRACTION)}")
-    realtime_pace = realtime.clock_pace()
+    realtime_pace = realtime.sim_seconds() / realtime.wall_seconds()
     print(f"  realtime pace (sanity)        {realtime_pace:8.3f}x")
     print(describe_run("lockstep", lockstep, 2))
     print(describe_run("realtime", realtime, 1))

@@ -181,7 +181,7 @@ def test_realtime_mode_is_paced_by_the_wall_clock():
     import time
 
     clock: list[tuple[float, int]] = []
-    overrides = {"hopper_sim": {"mode": "realtime", "episodes": 0}}
+    overrides = {"hopper_sim": {"mode": "realtime", "episodes": 0}, "raibert_controller": {"wait_for_gains": False}}
     with running_graph(overrides) as (_graph, observer, _):
         observer.node.create_subscription(Clock, hi.CLOCK_TOPIC,
                                           lambda m: clock.append((time.monotonic(), hi.ns_of(m.clock))), hi.CLOCK_QOS)

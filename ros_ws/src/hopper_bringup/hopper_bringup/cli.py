@@ -31,12 +31,16 @@ def _config(args: argparse.Namespace) -> Path:
 
 
 def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
+    """Per-node ``--ros-args`` overrides from the command line's options."""
     sim: list[str] = []
+    controller: list[str] = []
     if getattr(args, "mode", None):
         sim += ["-p", f"mode:={args.mode}"]
+        # in realtime nobody waits: the controller answers every tick at once, with the gains it has
+        controller += ["-p", f"wait_for_gains:={'true' if args.mode == 'lockstep' else 'false'}"]
     if getattr(args, "episodes", None) is not None:
         sim += ["-p", f"episodes:={args.episodes}"]
-    return {"hopper_sim": sim}
+    return {"hopper_sim": sim, "raibert_controller": controller}
 
 
 def cmd_launch(args: argparse.Namespace) -> int:

@@ -26,7 +26,7 @@ raibert_controller:
     desired_velocity_y: 0.0   # m/s
     target_apex_height: 0.75  # m
     kp_flight: 20.0           # 1/s
-    wait_for_gains: true
+    wait_for_gains: true      # lockstep; hopper launch --mode realtime sets it false
     gains_timeout_s: 0.5
 
 q_scheduler:
