@@ -132,6 +132,14 @@ def msg_to_gains(msg: Float64MultiArray) -> tuple[Gains, int]:
 
 
 # --- commands ---
+def joints_problem(joints: Sequence[str]) -> str | None:
+    """Why a ``joints`` parameter (the order of /hopper/joint_commands) is unusable, or None."""
+    if sorted(joints) != sorted(JOINT_NAMES):
+        return f"joints must be a permutation of {list(JOINT_NAMES)}, got {list(joints)}"
+    return None
+
+
+
 def command_to_msg(command: JointCommand, answers_ns: int, joints: Sequence[str] = JOINT_NAMES) -> Float64MultiArray:
     """Joint commands in ``joints`` order, stamped with the tick they answer."""
     by_joint = dict(zip(JOINT_NAMES, command.as_array(), strict=True))

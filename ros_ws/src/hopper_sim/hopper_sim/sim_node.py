@@ -87,9 +87,7 @@ def _check(values: dict) -> str | None:
         EpisodeConfig(control_rate_hz=values["control_rate_hz"], max_steps=values["max_steps"])
     except ValueError as exc:
         return str(exc)
-    if sorted(values["joints"]) != sorted(JOINT_NAMES):
-        return f"joints must be a permutation of {list(JOINT_NAMES)}, got {values['joints']}"
-    return None
+    return hi.joints_problem(values["joints"])
 
 
 class SimNode(Node):

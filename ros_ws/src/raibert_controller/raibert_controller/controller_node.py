@@ -54,17 +54,11 @@ PARAMS = [
 ]
 
 
-def _check_joints(values: dict) -> str | None:
-    if sorted(values["joints"]) != sorted(JOINT_NAMES):
-        return f"joints must be a permutation of {list(JOINT_NAMES)}, got {values['joints']}"
-    return None
-
-
 class ControllerNode(Node):
     def __init__(self) -> None:
         super().__init__(hi.CONTROLLER_NODE)
         prefer_sim_time(self)
-        self.values = declare_parameters(self, PARAMS, _check_joints)
+        self.values = declare_parameters(self, PARAMS, lambda values: hi.joints_problem(values["joints"]))
         self.add_post_set_parameters_callback(self._on_params_set)
         self.controller = RaibertController(self._controller_params(), self._param_gains())
         self.schedule = GainSchedule(self.controller.gains)
