@@ -301,3 +301,51 @@ def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):
                              text=True, timeout=60)
     assert bad.returncode == 2
     assert bad.stderr.strip().count("\n") == 0 and "kp_att" in bad.stderr and "out of range" in bad.stderr
+
+
+def test_reset_service_ends_the_episode_and_starts_the_next():
+    from std_srvs.srv import Trigger
+
+    bounds: list[hi.BoundMessage] = []
+    with running_graph({"hopper_sim": {"episodes": 2}}) as (_graph, observer, _):
+        collect_bounds(observer, bounds)
+        client = observer.node.create_client(Trigger, hi.RESET_SERVICE)
+        observer.start_sim()
+        observer.wait_for(lambda: len(bounds) >= 3, 60, "three decisions of episode 0")
+        observer.wait_for(client.service_is_ready, 30, "the reset service")
+        client.call_async(Trigger.Request())
+        observer.wait_for(lambda: any(b.done and b.episode == 1 for b in bounds), 120, "episode 1 to finish")
+    first_end = next(b for b in bounds if b.done and b.episode == 0)
+    assert first_end.time_ns < 5 * 10**9  # cut short by the reset
+    assert any(b.episode == 1 and b.bound == 0 for b in bounds)  # and the next episode started from release
+    assert next(b for b in bounds if b.done and b.episode == 1).time_ns == 5 * 10**9
+
+
+def test_hopper_launch_reports_a_dead_node_and_exits_non_zero(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    hopper = str(Path(sys.prefix) / "bin" / "hopper")
+    with reserved_domain() as domain:
+        config = write_config(tmp_path, {"hopper_sim": {"episodes": 0}})
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        launch = subprocess.Popen([hopper, "launch", "--config", str(config)], env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        try:
+            def controller_pid() -> list[int]:
+                return [p for p in processes_with(str(config)) if p != launch.pid
+                        and b"raibert_controller_node" in Path(f"/proc/{p}/cmdline").read_bytes()]
+
+            wait_for(lambda: len(controller_pid()) == 1, 60, "the controller process")
+            os.kill(controller_pid()[0], signal.SIGKILL)
+            output, _ = launch.communicate(timeout=60)
+        finally:
+            if launch.poll() is None:
+                launch.kill()
+            clean_shared_memory()
+    assert launch.returncode != 0
+    assert "raibert_controller died (killed by signal 9)" in output
+    wait_for(lambda: not processes_with(str(config)), 20, "the other nodes to be stopped")
