@@ -16,7 +16,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -230,10 +230,6 @@ class GraphClient:
         if value.type == ParameterType.PARAMETER_NOT_SET:
             raise GraphError(f"parameter {name} not set on {node}")
         return value
-
-    def param_describe(self, node: str, name: str) -> Any:
-        return self._call(node, DescribeParameters, "describe_parameters",
-                          DescribeParameters.Request(names=[name])).descriptors[0]
 
     def param_set(self, node: str, name: str, text: str) -> tuple[bool, str]:
         """Set from text (parsed as YAML, as ros2 param set does); (successful, reason)."""
