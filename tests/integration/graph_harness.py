@@ -177,3 +177,34 @@ def processes_with(text: str) -> list[int]:
             except OSError:
                 continue
     return [p for p in pids if p != os.getpid()]
+
+
+HOPPER = str(VENV_BIN / "hopper")
+
+
+@contextlib.contextmanager
+def hopper_launch(directory: Path, overrides: dict[str, dict[str, Any]], quiet: bool = False
+                  ) -> Iterator[tuple[subprocess.Popen, Path, int]]:
+    """`hopper launch` as a user runs it, on a reserved domain; yields (process, config, domain).
+
+    On the way out a launcher still running is killed; its nodes follow it (PR_SET_PDEATHSIG), and any
+    straggler is killed too, so nothing outlives the test.
+    """
+    with reserved_domain() as domain:
+        config = write_config(directory, overrides)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        output = subprocess.DEVNULL if quiet else subprocess.PIPE
+        launch = subprocess.Popen([HOPPER, "launch", "--config", str(config)], env=env, stdout=output,
+                                  stderr=subprocess.STDOUT, text=True)
+        try:
+            yield launch, config, domain
+        finally:
+            if launch.poll() is None:
+                launch.kill()
+                launch.wait(timeout=10)
+            with contextlib.suppress(AssertionError):
+                wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
+            for pid in processes_with(str(config)):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, 9)
+            clean_shared_memory()

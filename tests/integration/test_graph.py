@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import itertools
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
+from hopper_bringup.launcher import find_executable
 from hopper_core.episode import EpisodeConfig, run_episode
 from hopper_core.gains import HAND_TUNED, Gains
 from hopper_core.initial_conditions import test_set
@@ -18,8 +25,9 @@ from hopper_core.types import quaternion_to_rpy
 from hopper_ros import interfaces as hi
 
 from .graph_harness import (
+    HOPPER,
     Observer,
-    clean_shared_memory,
+    hopper_launch,
     processes_with,
     reserved_domain,
     running_graph,
@@ -134,18 +142,13 @@ def test_gains_published_on_the_topic_take_effect_from_the_next_bound():
 
 
 def test_cli_verbs_against_the_live_graph(tmp_path):
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
     with running_graph({"hopper_sim": {"episodes": 0}}) as (graph, observer, _):
         env = dict(os.environ, ROS_DOMAIN_ID=graph.launcher.env["ROS_DOMAIN_ID"],
                    ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
 
         def run(*args: str) -> subprocess.CompletedProcess:
-            return subprocess.run([hopper, *args], env=env, capture_output=True, text=True, timeout=60)
+            return subprocess.run([HOPPER, *args], env=env, capture_output=True, text=True, timeout=60)
 
         observer.start_sim()
         observer.wait_for(lambda: len(observer.node.get_node_names()) >= 4, 30, "the nodes")
@@ -178,7 +181,6 @@ def test_cli_verbs_against_the_live_graph(tmp_path):
 
 def test_realtime_mode_is_paced_by_the_wall_clock():
     """Lockstep runs as fast as it can (faster than real time here); realtime never runs ahead of the wall."""
-    import time
 
     clock: list[tuple[float, int]] = []
     overrides = {"hopper_sim": {"mode": "realtime", "episodes": 0}, "raibert_controller": {"wait_for_gains": False}}
@@ -193,36 +195,21 @@ def test_realtime_mode_is_paced_by_the_wall_clock():
 
 
 def test_bad_config_is_refused_with_one_line(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
     bad = tmp_path / "bad.yaml"
     bad.write_text("hopper_sim:\n  ros__parameters:\n    wingspan: 3\n")
-    result = subprocess.run([hopper, "launch", "--config", str(bad)], capture_output=True, text=True, timeout=60)
+    result = subprocess.run([HOPPER, "launch", "--config", str(bad)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert result.stderr.strip().count("\n") == 0 and "unknown parameter(s) for hopper_sim: wingspan" in result.stderr
     (tmp_path / "broken.yaml").write_text("hopper_sim: [unclosed\n")
-    broken = subprocess.run([hopper, "launch", "--config", str(tmp_path / "broken.yaml")], capture_output=True,
+    broken = subprocess.run([HOPPER, "launch", "--config", str(tmp_path / "broken.yaml")], capture_output=True,
                             text=True, timeout=60)
     assert broken.returncode == 2 and "not valid YAML" in broken.stderr
 
 
 def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
     clock: list[int] = []
-    with reserved_domain() as domain:
-        config = write_config(tmp_path, {"hopper_sim": {"episodes": 0}})
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        launch = subprocess.Popen([hopper, "launch", "--config", str(config)], env=env, stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True)
+    with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}) as (launch, config, domain):
         observer = Observer(domain)
         try:
             observer.node.create_subscription(Clock, hi.CLOCK_TOPIC, lambda m: clock.append(hi.ns_of(m.clock)),
@@ -234,51 +221,25 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
             output, _ = launch.communicate(timeout=30)
         finally:
             observer.close()
-            if launch.poll() is None:
-                launch.kill()  # its nodes get SIGTERM from the kernel when it dies (PR_SET_PDEATHSIG)
-            clean_shared_memory()
-    assert launch.returncode == 0, output
-    assert "Traceback" not in output
-    for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
-        assert f"[{node}" in output  # output is prefixed with the node's name
-    wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
+        assert launch.returncode == 0, output
+        assert "Traceback" not in output
+        for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
+            assert f"[{node}" in output  # output is prefixed with the node's name
+        wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
 
 
 def test_killing_the_launcher_takes_its_nodes_down(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
-    with reserved_domain() as domain:
-        config = write_config(tmp_path, {"hopper_sim": {"episodes": 0}})
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        launch = subprocess.Popen([hopper, "launch", "--config", str(config)], env=env, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL)
-        try:
-            wait_for(lambda: len(set(processes_with(str(config))) - {launch.pid}) == 3, 60, "the three nodes")
-            launch.send_signal(signal.SIGKILL)  # no chance to clean up
-            launch.wait(timeout=10)
-            wait_for(lambda: not processes_with(str(config)), 20, "the orphaned nodes to exit")
-        finally:
-            for pid in processes_with(str(config)):
-                os.kill(pid, signal.SIGKILL)
-            clean_shared_memory()
+    with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}, quiet=True) as (launch, config, _domain):
+        wait_for(lambda: len(set(processes_with(str(config))) - {launch.pid}) == 3, 60, "the three nodes")
+        launch.send_signal(signal.SIGKILL)  # no chance to clean up
+        launch.wait(timeout=10)
+        wait_for(lambda: not processes_with(str(config)), 20, "the orphaned nodes to exit")
 
 
 def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    from hopper_bringup.launcher import find_executable
 
     controller = str(find_executable("raibert_controller", "raibert_controller_node"))
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
     with reserved_domain() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         config = write_config(tmp_path, {})
@@ -286,7 +247,7 @@ def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:
             def live_k_foot() -> str:
-                return subprocess.run([hopper, "param", "get", "raibert_controller", "k_foot"], env=env,
+                return subprocess.run([HOPPER, "param", "get", "raibert_controller", "k_foot"], env=env,
                                       capture_output=True, text=True, timeout=60).stdout.strip()
 
             wait_for(lambda: live_k_foot() == "Double value is: 0.1", 60, "the lone controller's k_foot")
@@ -304,7 +265,6 @@ def test_a_node_runs_alone_with_ros_args_and_stops_cleanly(tmp_path):
 
 
 def test_reset_service_ends_the_episode_and_starts_the_next():
-    from std_srvs.srv import Trigger
 
     bounds: list[hi.BoundMessage] = []
     with running_graph({"hopper_sim": {"episodes": 2}}) as (_graph, observer, _):
@@ -322,30 +282,14 @@ def test_reset_service_ends_the_episode_and_starts_the_next():
 
 
 def test_hopper_launch_reports_a_dead_node_and_exits_non_zero(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    from pathlib import Path
+    with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}) as (launch, config, _domain):
+        def controller_pids() -> list[int]:
+            return [p for p in processes_with(str(config)) if p != launch.pid
+                    and b"raibert_controller_node" in Path(f"/proc/{p}/cmdline").read_bytes()]
 
-    hopper = str(Path(sys.prefix) / "bin" / "hopper")
-    with reserved_domain() as domain:
-        config = write_config(tmp_path, {"hopper_sim": {"episodes": 0}})
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        launch = subprocess.Popen([hopper, "launch", "--config", str(config)], env=env, stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True)
-        try:
-            def controller_pid() -> list[int]:
-                return [p for p in processes_with(str(config)) if p != launch.pid
-                        and b"raibert_controller_node" in Path(f"/proc/{p}/cmdline").read_bytes()]
-
-            wait_for(lambda: len(controller_pid()) == 1, 60, "the controller process")
-            os.kill(controller_pid()[0], signal.SIGKILL)
-            output, _ = launch.communicate(timeout=60)
-        finally:
-            if launch.poll() is None:
-                launch.kill()
-            clean_shared_memory()
-    assert launch.returncode != 0
-    assert "raibert_controller died (killed by signal 9)" in output
-    wait_for(lambda: not processes_with(str(config)), 20, "the other nodes to be stopped")
+        wait_for(lambda: len(controller_pids()) == 1, 60, "the controller process")
+        os.kill(controller_pids()[0], signal.SIGKILL)
+        output, _ = launch.communicate(timeout=60)
+        assert launch.returncode != 0
+        assert "raibert_controller died (killed by signal 9)" in output
+        wait_for(lambda: not processes_with(str(config)), 20, "the other nodes to be stopped")
