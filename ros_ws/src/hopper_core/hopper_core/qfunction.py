@@ -1,0 +1,215 @@
+"""The report's Q-function over (state, gains): N isotropic Gaussian kernels on standardised data.
+
+    x = standardise((s, a))                      9-D: the 6-D scheduler state and the 3 gains
+    k_i(x) = exp(-|x - mu_i|^2 / (2 sigma^2))    centres mu_i by K-means on standardised training data
+    Q(s, a) = sum_i k_i(x) Q_i
+
+Defaults are the report's: N = 200 kernels, sigma^2 = 25. The report writes a constant
+1 / sqrt((2 pi)^9 sigma^2) in front of the kernel; it only rescales every Q_i (and, in the kernel-weighted
+rule, the step size) by about 5e-5, so it is off by default and on with ``normalised=True``.
+
+Two update rules, both with a per-kernel step ``alpha * k_i``:
+
+* :func:`kernel_weighted_update`, the report's: ``Q_i <- Q_i + alpha k_i (target - Q_i)``. Each kernel moves
+  its own value toward the target; it is not a gradient step on any loss.
+* :func:`semi_gradient_update`, the textbook one (Sutton & Barto sec. 9.3): ``Q_i <- Q_i + alpha k_i
+  (target - Q(s, a))``, gradient descent on the squared TD error with the target held fixed. The default.
+
+Nothing here imports ROS or PyBullet.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hopper_core.gains import HAND_TUNED, gain_bounds
+
+STATE_DIM = 6
+ACTION_DIM = 3
+FORMAT_VERSION = 1
+UPDATE_RULES = ("semi_gradient", "kernel_weighted")
+
+
+class QFileError(ValueError):
+    """A Q-function file cannot be used; the message names the file and the problem."""
+
+
+# --- the math, one function each ---
+def fit_scaler(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation of each column (a constant column gets scale 1, not a division by 0)."""
+    data = np.asarray(data, dtype=float)
+    mean = data.mean(axis=0)
+    scale = data.std(axis=0)
+    return mean, np.where(scale > 1e-12, scale, 1.0)
+
+
+def standardise(x: np.ndarray, mean: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Each dimension to mean 0 and unit variance of the data the scaler was fitted on."""
+    return (np.asarray(x, dtype=float) - mean) / scale
+
+
+def kmeans_centres(data_std: np.ndarray, n_kernels: int = 200, seed: int = 0) -> np.ndarray:
+    """Kernel centres: K-means (scikit-learn) on standardised training data."""
+    from sklearn.cluster import KMeans
+
+    data_std = np.asarray(data_std, dtype=float)
+    if len(data_std) < n_kernels:
+        raise ValueError(f"K-means needs at least n_kernels={n_kernels} samples, got {len(data_std)}")
+    return KMeans(n_clusters=n_kernels, n_init=4, random_state=seed).fit(data_std).cluster_centers_
+
+
+def kernel_features(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0, normalised: bool = False
+                    ) -> np.ndarray:
+    """k_i(x) for every row of ``x_std`` (M, D) and every centre (N, D): an (M, N) array, no Python loop."""
+    x_std = np.atleast_2d(x_std)
+    sq = (x_std**2).sum(1)[:, None] + (centres**2).sum(1)[None, :] - 2.0 * x_std @ centres.T
+    k = np.exp(-np.maximum(sq, 0.0) / (2.0 * sigma2))
+    if normalised:
+        k /= math.sqrt((2 * math.pi) ** centres.shape[1] * sigma2)
+    return k
+
+
+def kernel_weighted_update(weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
+    """The report's rule: Q_i <- Q_i + alpha k_i (target - Q_i)."""
+    return weights + alpha * k * (target - weights)
+
+
+def semi_gradient_update(weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
+    """Semi-gradient TD: Q_i <- Q_i + alpha k_i (target - Q(s, a)), with Q(s, a) = k . Q."""
+    return weights + alpha * k * (target - float(k @ weights))
+
+
+def semi_mdp_discount(gamma: float, steps: int, per_step: bool = False) -> float:
+    """Discount of one decision: gamma per decision (the report), or gamma^tau over tau reward steps."""
+    return gamma**steps if per_step else gamma
+
+
+def sarsa_target(reward: float, discount: float, q_next: float, terminal: bool) -> float:
+    """r + discount * Q(s', a') for the action actually taken next (on-policy)."""
+    return reward if terminal else reward + discount * q_next
+
+
+def q_learning_target(reward: float, discount: float, q_next_values: np.ndarray, terminal: bool) -> float:
+    """r + discount * max_a' Q(s', a') over the candidate actions (off-policy)."""
+    return reward if terminal else reward + discount * float(np.max(q_next_values))
+
+
+def candidate_actions(centres: np.ndarray, mean: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The default candidate gains: the gains parts of the centres, de-standardised, plus the hand-tuned
+    gains, clipped to the safe ranges, duplicates removed."""
+    gains = centres[:, STATE_DIM:] * scale[STATE_DIM:] + mean[STATE_DIM:]
+    low, high = gain_bounds()
+    gains = np.clip(np.vstack([gains, HAND_TUNED.as_array()]), low, high)
+    return np.unique(gains, axis=0)
+
+
+# --- the Q-function ---
+@dataclass
+class RBFQFunction:
+    """Everything needed to act and learn: scaler, centres, Q_i, candidate gains, settings."""
+
+    mean: np.ndarray  # (9,)
+    scale: np.ndarray  # (9,)
+    centres: np.ndarray  # (N, 9), standardised
+    weights: np.ndarray  # (N,), the Q_i
+    candidates: np.ndarray  # (C, 3), gains
+    sigma2: float = 25.0
+    normalised: bool = False
+    settings: dict[str, float | str] = field(default_factory=dict)
+
+    @classmethod
+    def fit(cls, states: np.ndarray, actions: np.ndarray, n_kernels: int = 200, sigma2: float = 25.0,
+            seed: int = 0, normalised: bool = False) -> RBFQFunction:
+        """Scaler and centres from training (state, action) pairs; Q_i start at 0."""
+        data = np.hstack([np.asarray(states, float), np.asarray(actions, float)])
+        if data.shape[1] != STATE_DIM + ACTION_DIM:
+            raise ValueError(f"expected {STATE_DIM} state + {ACTION_DIM} action columns, got {data.shape[1]}")
+        mean, scale = fit_scaler(data)
+        centres = kmeans_centres(standardise(data, mean, scale), n_kernels, seed)
+        return cls(mean, scale, centres, np.zeros(n_kernels), candidate_actions(centres, mean, scale), sigma2,
+                   normalised)
+
+    def features(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """k(s, a) for one state and each row of ``actions``: (len(actions), N)."""
+        actions = np.atleast_2d(actions)
+        x = np.hstack([np.broadcast_to(state, (len(actions), STATE_DIM)), actions])
+        return kernel_features(standardise(x, self.mean, self.scale), self.centres, self.sigma2, self.normalised)
+
+    def values(self, state: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
+        """Q(s, a) for each candidate (or each given action)."""
+        return self.features(state, self.candidates if actions is None else actions) @ self.weights
+
+    def greedy(self, state: np.ndarray) -> int:
+        """Index of the candidate with the highest Q(s, a)."""
+        return int(np.argmax(self.values(state)))
+
+    def update(self, state: np.ndarray, action: np.ndarray, target: float, alpha: float,
+               rule: str = "semi_gradient") -> float:
+        """One step toward ``target`` at (s, a); returns the TD error before the step."""
+        k = self.features(state, action)[0]
+        error = target - float(k @ self.weights)
+        if rule == "semi_gradient":
+            self.weights = semi_gradient_update(self.weights, k, target, alpha)
+        elif rule == "kernel_weighted":
+            self.weights = kernel_weighted_update(self.weights, k, target, alpha)
+        else:
+            raise ValueError(f"update rule must be one of {UPDATE_RULES}, got {rule!r}")
+        return error
+
+    # --- files ---
+    def save(self, path: Path) -> Path:
+        """Write one .npz atomically (a temporary file in the same folder, then a rename)."""
+        path = Path(path)
+        arrays = {"version": np.array(FORMAT_VERSION), "mean": self.mean, "scale": self.scale,
+                  "centres": self.centres, "weights": self.weights, "candidates": self.candidates,
+                  "sigma2": np.array(self.sigma2), "normalised": np.array(self.normalised),
+                  "settings_keys": np.array(list(self.settings), dtype=str),
+                  "settings_values": np.array([str(v) for v in self.settings.values()], dtype=str)}
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: Path) -> RBFQFunction:
+        """Read a file written by :meth:`save`; raises :class:`QFileError` naming what is wrong."""
+        path = Path(path)
+        if not path.is_file():
+            raise QFileError(f"{path}: no such Q-function file")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except Exception as exc:  # a truncated or foreign file raises many kinds of errors
+            raise QFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+        required = {"version", "mean", "scale", "centres", "weights", "candidates", "sigma2", "normalised"}
+        missing = required - set(data)
+        if missing:
+            raise QFileError(f"{path}: missing {', '.join(sorted(missing))}")
+        if int(data["version"]) != FORMAT_VERSION:
+            raise QFileError(f"{path}: format version {int(data['version'])}, this code reads {FORMAT_VERSION}")
+        n, dim = data["centres"].shape if data["centres"].ndim == 2 else (0, 0)
+        shapes_ok = (dim == STATE_DIM + ACTION_DIM and data["mean"].shape == (dim,) and data["scale"].shape == (dim,)
+                     and data["weights"].shape == (n,) and data["candidates"].ndim == 2
+                     and data["candidates"].shape[1] == ACTION_DIM)
+        if not shapes_ok:
+            raise QFileError(f"{path}: mismatched dimensions (centres {data['centres'].shape}, weights "
+                             f"{data['weights'].shape}, candidates {data['candidates'].shape})")
+        if not all(np.all(np.isfinite(data[k])) for k in ("mean", "scale", "centres", "weights", "candidates")):
+            raise QFileError(f"{path}: non-finite values")
+        settings = dict(zip(data.get("settings_keys", np.array([], str)).tolist(),
+                            data.get("settings_values", np.array([], str)).tolist(), strict=True))
+        return cls(data["mean"], data["scale"], data["centres"], data["weights"].astype(float), data["candidates"],
+                   float(data["sigma2"]), bool(data["normalised"]), settings)
