@@ -9,6 +9,9 @@ Two rates, measured in the same run so they share the machine and its load:
 Training runs many episodes, so the loop should run well faster than real time (target >= 30x) and the
 Python around the physics should not cost more than the physics itself (target: loop >= 40% of raw).
 Each rate is the median of N timed repetitions after one warm-up repetition.
+
+Also: the latency of one greedy gain decision of the RBF Q-function (N = 200 kernels, the default
+candidate set), target p99 <= 1 ms, so the scheduler answers a bound well within a control tick.
 """
 
 from __future__ import annotations
@@ -74,6 +77,27 @@ def cpu_model() -> str:
     return names[0] if names else platform.processor() or "unknown"
 
 
+def decision_latency_ms(n_kernels: int = 200, decisions: int = 2000, seed: int = 0) -> tuple[float, float, int]:
+    """Median and p99 time (ms) of one greedy decision (state in, argmax over the candidate gains out) at
+    N kernels, with the default candidate set (the centres' gains plus the hand-tuned ones)."""
+    import numpy as np
+
+    from hopper_core.gains import HAND_TUNED
+    from hopper_core.qfunction import RBFQFunction
+
+    rng = np.random.default_rng(seed)
+    states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(5 * n_kernels, 6))
+    actions = HAND_TUNED.as_array() + rng.normal(scale=[0.02, 3.0, 0.05], size=(5 * n_kernels, 3))
+    q = RBFQFunction.fit(states, actions, n_kernels=n_kernels, seed=seed)
+    q.weights = rng.normal(size=n_kernels)
+    times = []
+    for state in states[:decisions]:
+        start = time.perf_counter()
+        q.candidates[q.greedy(state)]
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times), 1e3 * statistics.quantiles(times, n=100)[98], len(q.candidates)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repetitions", type=int, default=7, help="timed repetitions after one warm-up")
@@ -95,11 +119,14 @@ def main() -> int:
     if not loops:
         raise RuntimeError("every benchmark episode fell: no loop rate to report")
     raw, loop = statistics.median(raws), statistics.median(loops)
+    decision_median, decision_p99, n_candidates = decision_latency_ms()
     rt, frac = loop / config.robot.physics_rate_hz, loop / raw
     results = {
         "raw_steps_per_s": raw, "raw_steps_per_s_min": min(raws), "raw_steps_per_s_max": max(raws),
         "loop_steps_per_s": loop, "loop_steps_per_s_min": min(loops), "loop_steps_per_s_max": max(loops),
         "inprocess_realtime_factor": rt, "loop_fraction_of_raw": frac, "repetitions": args.repetitions,
+        "decision_latency_median_ms": decision_median, "decision_latency_p99_ms": decision_p99,
+        "decision_candidates": n_candidates,
         "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
         "python": platform.python_version(), "pybullet_version": pybullet_version,
         "timestamp_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -117,6 +144,8 @@ def main() -> int:
     verdict = {True: "PASS", False: "MISS"}
     print(f"  real-time factor {rt:6.1f}x  target >= {TARGET_REALTIME:.0f}x   {verdict[rt >= TARGET_REALTIME]}")
     print(f"  loop / raw       {frac:6.1%}  target >= {TARGET_FRACTION:.0%}  {verdict[frac >= TARGET_FRACTION]}")
+    print(f"  greedy decision, N=200, {n_candidates} candidates: median {decision_median:.3f} ms, "
+          f"p99 {decision_p99:.3f} ms  target p99 <= 1 ms  {verdict[decision_p99 <= 1.0]}")
     print(f"  written to {args.output}")
     return 0
 
