@@ -9,6 +9,7 @@ from hopper_core.gains import GAIN_RANGES, HAND_TUNED
 from hopper_core.qfunction import (
     QFileError,
     RBFQFunction,
+    apply_rule,
     candidate_actions,
     fit_scaler,
     kernel_features,
@@ -32,18 +33,35 @@ def test_standardise_gives_zero_mean_unit_variance_and_survives_constant_columns
 
 def test_kernel_features_by_hand():
     centres = np.array([[0.0, 0.0], [3.0, 4.0]])
-    k = kernel_features(np.array([[0.0, 0.0]]), centres, sigma2=25.0)
+    k = kernel_features(np.array([[0.0, 0.0]]), centres, sigma2=25.0, kernel_norm="none")
     # |x - mu|^2 = 0 and 25: exp(0) = 1, exp(-25 / 50) = exp(-0.5)
     assert k[0] == pytest.approx([1.0, math.exp(-0.5)])
-    normalised = kernel_features(np.array([[0.0, 0.0]]), centres, sigma2=25.0, normalised=True)
-    assert normalised[0, 0] == pytest.approx(1.0 / math.sqrt((2 * math.pi) ** 2 * 25.0))
+    report = kernel_features(np.array([[0.0, 0.0]]), centres, sigma2=25.0)  # the report's constant, the default
+    assert report[0, 0] == pytest.approx(1.0 / math.sqrt((2 * math.pi) ** 2 * 25.0))
+    partition = kernel_features(np.array([[0.0, 0.0]]), centres, sigma2=25.0, kernel_norm="partition")
+    assert partition[0] == pytest.approx([1.0 / (1 + math.exp(-0.5)), math.exp(-0.5) / (1 + math.exp(-0.5))])
+    with pytest.raises(ValueError, match="kernel_norm"):
+        kernel_features(np.zeros((1, 2)), centres, kernel_norm="unit")
 
 
 def test_kernel_features_are_vectorised_and_match_the_definition():
     rng = np.random.default_rng(0)
     x, centres = rng.normal(size=(7, 9)), rng.normal(size=(11, 9))
     direct = np.array([[math.exp(-np.sum((xi - c) ** 2) / 50.0) for c in centres] for xi in x])
-    assert kernel_features(x, centres) == pytest.approx(direct, rel=1e-10)
+    assert kernel_features(x, centres, kernel_norm="none") == pytest.approx(direct, rel=1e-10)
+
+
+@pytest.mark.parametrize("kernel_norm", ["report", "none", "partition"])
+def test_factorised_candidate_values_equal_the_direct_sum(kernel_norm):
+    q = small_q(kernel_norm=kernel_norm)
+    q.weights = np.random.default_rng(1).normal(size=q.n_kernels)
+    states = np.random.default_rng(2).normal(size=(5, 6))
+    fast = q.candidate_values(states)
+    direct = np.array([q.features(s, q.candidates) @ q.weights for s in states])
+    assert fast == pytest.approx(direct, rel=1e-9, abs=1e-15)
+    assert q.values(states[0]) == pytest.approx(direct[0], rel=1e-9, abs=1e-15)
+    q.candidates = q.candidates[:3]  # a new candidate array invalidates the cached gains kernels
+    assert q.values(states[0]).shape == (3,)
 
 
 def test_the_two_update_rules_on_a_hand_computed_case():
@@ -53,6 +71,9 @@ def test_the_two_update_rules_on_a_hand_computed_case():
     assert kernel_weighted_update(weights, k, 3.0, 0.4) == pytest.approx([1.4, 2.1])
     # semi-gradient:   Q_i + 0.4 k_i (3 - Q(s, a)) -> [1 + 0.2 * 2, 2 + 0.1 * 2] = [1.4, 2.2]
     assert semi_gradient_update(weights, k, 3.0, 0.4) == pytest.approx([1.4, 2.2])
+    assert apply_rule("kernel_weighted", weights, k, 3.0, 0.4) == pytest.approx([1.4, 2.1])
+    with pytest.raises(ValueError, match="update rule"):
+        apply_rule("magic", weights, k, 3.0, 0.4)
 
 
 def test_targets_and_semi_mdp_discount():
@@ -73,11 +94,11 @@ def test_candidates_are_centre_gains_plus_hand_tuned_within_safe_ranges():
     assert cands[:, 0].max() <= GAIN_RANGES["k_foot"][1] and cands[:, 1].min() >= GAIN_RANGES["kp_att"][0]
 
 
-def small_q(seed: int = 0) -> RBFQFunction:
+def small_q(seed: int = 0, kernel_norm: str = "none") -> RBFQFunction:
     rng = np.random.default_rng(seed)
     states = rng.normal(size=(60, 6))
     actions = HAND_TUNED.as_array() + rng.normal(scale=[0.02, 3.0, 0.05], size=(60, 3))
-    return RBFQFunction.fit(states, actions, n_kernels=8, seed=seed)
+    return RBFQFunction.fit(states, actions, n_kernels=8, seed=seed, kernel_norm=kernel_norm)
 
 
 def test_updates_move_q_toward_the_target_and_greedy_follows():
@@ -87,7 +108,7 @@ def test_updates_move_q_toward_the_target_and_greedy_follows():
     k = q.features(state, best)[0]
     alpha = 0.5 / float(k @ k)  # a stable step for the semi-gradient rule: alpha |k|^2 < 2
     for _ in range(50):
-        q.update(state, best, target=10.0, alpha=alpha)
+        q.update(state, best, target=10.0, alpha=alpha, rule="semi_gradient")
     assert q.values(state, best[None])[0] == pytest.approx(10.0, abs=0.5)
     assert q.values(state)[q.greedy(state)] >= q.values(state, best[None])[0] - 1e-9
     with pytest.raises(ValueError, match="update rule"):
@@ -102,7 +123,8 @@ def test_save_and_load_round_trip(tmp_path):
     back = RBFQFunction.load(path)
     for name in ("mean", "scale", "centres", "weights", "candidates"):
         assert np.array_equal(getattr(back, name), getattr(q, name)), name
-    assert back.sigma2 == q.sigma2 and back.settings == {"gamma": "0.9", "rule": "semi_gradient"}
+    assert back.sigma2 == q.sigma2 and back.kernel_norm == "none"
+    assert back.settings == {"gamma": "0.9", "rule": "semi_gradient"}
     assert not list(tmp_path.glob("*.tmp"))  # the atomic write left no temporary file
 
 
@@ -119,6 +141,9 @@ def test_bad_files_give_a_clear_error(tmp_path):
     np.savez(tmp_path / "old.npz", **{**arrays, "version": np.array(99)})
     with pytest.raises(QFileError, match="format version 99"):
         RBFQFunction.load(tmp_path / "old.npz")
+    np.savez(tmp_path / "norm.npz", **{**arrays, "kernel_norm": np.array("unit")})
+    with pytest.raises(QFileError, match="kernel_norm must be one of"):
+        RBFQFunction.load(tmp_path / "norm.npz")
     np.savez(tmp_path / "shape.npz", **{**arrays, "weights": np.zeros(5)})
     with pytest.raises(QFileError, match="mismatched dimensions"):
         RBFQFunction.load(tmp_path / "shape.npz")

@@ -62,7 +62,7 @@ def max_next_values(q: RBFQFunction, next_states: np.ndarray, chunk: int = 256) 
     for start in range(0, len(next_states), chunk):
         s = next_states[start:start + chunk]
         x = np.hstack([np.repeat(s, c, axis=0), np.tile(q.candidates, (len(s), 1))])
-        k = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.normalised)
+        k = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm)
         out[start:start + len(s)] = (k @ q.weights).reshape(len(s), c).max(axis=1)
     return out
 
@@ -75,7 +75,7 @@ def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_
         nxt = max_next_values(q, data.next_states)
     elif algorithm == "sarsa":
         x = np.hstack([data.next_states, data.next_actions])
-        nxt = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.normalised) @ q.weights
+        nxt = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm) @ q.weights
     else:
         raise ValueError(f"algorithm must be q_learning or sarsa, got {algorithm!r}")
     return data.rewards + np.where(data.terminal, 0.0, discounts * nxt)
@@ -84,7 +84,7 @@ def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_
 def bellman_error(q: RBFQFunction, data: Transitions, gamma: float = 0.9, algorithm: str = "q_learning") -> float:
     """Mean squared TD error over the batch."""
     x = np.hstack([data.states, data.actions])
-    values = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.normalised) @ q.weights
+    values = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm) @ q.weights
     return float(np.mean((bellman_targets(q, data, gamma, algorithm=algorithm) - values) ** 2))
 
 

@@ -4,16 +4,27 @@
     k_i(x) = exp(-|x - mu_i|^2 / (2 sigma^2))    centres mu_i by K-means on standardised training data
     Q(s, a) = sum_i k_i(x) Q_i
 
-Defaults are the report's: N = 200 kernels, sigma^2 = 25. The report writes a constant
-1 / sqrt((2 pi)^9 sigma^2) in front of the kernel; it only rescales every Q_i (and, in the kernel-weighted
-rule, the step size) by about 5e-5, so it is off by default and on with ``normalised=True``.
+Defaults are the report's: N = 200 kernels, sigma^2 = 25, and its normalising constant
+1 / sqrt((2 pi)^9 sigma^2) in front of every kernel (``kernel_norm="report"``). Two other scalings:
+``"none"`` (the bare Gaussian, k_i in (0, 1]) and ``"partition"`` (each k_i divided by sum_j k_j, a normalised
+RBF network: Q(s, a) is then a weighted average of the Q_i). Why it matters: the bootstrap of a Q-learning
+target grows by gamma * sum_i k_i. With sigma^2 = 25 in 9 standardised dimensions every kernel is wide
+(k_i is 0.5-0.9 across the data), so with ``"none"`` sum_i k_i is about 140 and the report's rule diverges;
+with ``"report"`` it is about 0.007, which keeps the report's rule stable but makes Q almost myopic (the
+bootstrap is 0.6% of the target); ``"partition"`` makes sum_i k_i = 1 exactly, so the report's rule is a
+contraction (an "averager", Gordon 1995) that still bootstraps with the full gamma.
 
 Two update rules, both with a per-kernel step ``alpha * k_i``:
 
-* :func:`kernel_weighted_update`, the report's: ``Q_i <- Q_i + alpha k_i (target - Q_i)``. Each kernel moves
-  its own value toward the target; it is not a gradient step on any loss.
+* :func:`kernel_weighted_update`, the report's and the default: ``Q_i <- Q_i + alpha k_i (target - Q_i)``.
+  Each kernel moves its own value toward the target; it is not a gradient step on any loss.
 * :func:`semi_gradient_update`, the textbook one (Sutton & Barto sec. 9.3): ``Q_i <- Q_i + alpha k_i
-  (target - Q(s, a))``, gradient descent on the squared TD error with the target held fixed. The default.
+  (target - Q(s, a))``, gradient descent on the squared TD error with the target held fixed. Its effective
+  step is alpha |k|^2, so with ``"report"`` scaling (|k|^2 ~ 3e-7) it does not move; use it with
+  ``"none"`` (alpha |k|^2 < 2 for stability) or ``"partition"``.
+
+The kernels factorise over the state and gains parts (isotropic Gaussian), so the Q-values of all C
+candidate gains in one state cost one N-vector of state kernels and a cached (C, N) matrix of gains kernels.
 
 Nothing here imports ROS or PyBullet.
 """
@@ -32,8 +43,9 @@ from hopper_core.gains import HAND_TUNED, gain_bounds
 
 STATE_DIM = 6
 ACTION_DIM = 3
-FORMAT_VERSION = 1
-UPDATE_RULES = ("semi_gradient", "kernel_weighted")
+FORMAT_VERSION = 2
+UPDATE_RULES = ("kernel_weighted", "semi_gradient")
+KERNEL_NORMS = ("report", "none", "partition")
 
 
 class QFileError(ValueError):
@@ -64,15 +76,33 @@ def kmeans_centres(data_std: np.ndarray, n_kernels: int = 200, seed: int = 0) ->
     return KMeans(n_clusters=n_kernels, n_init=4, random_state=seed).fit(data_std).cluster_centers_
 
 
-def kernel_features(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0, normalised: bool = False
-                    ) -> np.ndarray:
-    """k_i(x) for every row of ``x_std`` (M, D) and every centre (N, D): an (M, N) array, no Python loop."""
+def gaussian_kernels(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0) -> np.ndarray:
+    """exp(-|x - mu_i|^2 / (2 sigma^2)) for every row of ``x_std`` (M, D) and centre (N, D): (M, N)."""
     x_std = np.atleast_2d(x_std)
     sq = (x_std**2).sum(1)[:, None] + (centres**2).sum(1)[None, :] - 2.0 * x_std @ centres.T
-    k = np.exp(-np.maximum(sq, 0.0) / (2.0 * sigma2))
-    if normalised:
-        k /= math.sqrt((2 * math.pi) ** centres.shape[1] * sigma2)
-    return k
+    return np.exp(-np.maximum(sq, 0.0) / (2.0 * sigma2))
+
+
+def report_constant(dim: int, sigma2: float) -> float:
+    """The report's normalising constant 1 / sqrt((2 pi)^dim sigma^2)."""
+    return 1.0 / math.sqrt((2 * math.pi) ** dim * sigma2)
+
+
+def scale_kernels(k: np.ndarray, dim: int, sigma2: float, kernel_norm: str = "report") -> np.ndarray:
+    """Apply a kernel scaling (see the module docstring) to raw Gaussian kernels (M, N)."""
+    if kernel_norm == "report":
+        return k * report_constant(dim, sigma2)
+    if kernel_norm == "partition":
+        return k / np.maximum(k.sum(axis=1, keepdims=True), 1e-300)
+    if kernel_norm == "none":
+        return k
+    raise ValueError(f"kernel_norm must be one of {KERNEL_NORMS}, got {kernel_norm!r}")
+
+
+def kernel_features(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0, kernel_norm: str = "report"
+                    ) -> np.ndarray:
+    """k_i(x) for every row of ``x_std`` (M, D) and every centre (N, D): an (M, N) array, no Python loop."""
+    return scale_kernels(gaussian_kernels(x_std, centres, sigma2), centres.shape[1], sigma2, kernel_norm)
 
 
 def kernel_weighted_update(weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
@@ -83,6 +113,15 @@ def kernel_weighted_update(weights: np.ndarray, k: np.ndarray, target: float, al
 def semi_gradient_update(weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
     """Semi-gradient TD: Q_i <- Q_i + alpha k_i (target - Q(s, a)), with Q(s, a) = k . Q."""
     return weights + alpha * k * (target - float(k @ weights))
+
+
+def apply_rule(rule: str, weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
+    """One update of either rule, by name."""
+    if rule == "kernel_weighted":
+        return kernel_weighted_update(weights, k, target, alpha)
+    if rule == "semi_gradient":
+        return semi_gradient_update(weights, k, target, alpha)
+    raise ValueError(f"update rule must be one of {UPDATE_RULES}, got {rule!r}")
 
 
 def semi_mdp_discount(gamma: float, steps: int, per_step: bool = False) -> float:
@@ -120,12 +159,19 @@ class RBFQFunction:
     weights: np.ndarray  # (N,), the Q_i
     candidates: np.ndarray  # (C, 3), gains
     sigma2: float = 25.0
-    normalised: bool = False
+    kernel_norm: str = "report"
     settings: dict[str, float | str] = field(default_factory=dict)
+    _cache: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.kernel_norm not in KERNEL_NORMS:
+            raise ValueError(f"kernel_norm must be one of {KERNEL_NORMS}, got {self.kernel_norm!r}")
+        if not self.sigma2 > 0:
+            raise ValueError(f"sigma2 must be > 0, got {self.sigma2!r}")
 
     @classmethod
     def fit(cls, states: np.ndarray, actions: np.ndarray, n_kernels: int = 200, sigma2: float = 25.0,
-            seed: int = 0, normalised: bool = False) -> RBFQFunction:
+            seed: int = 0, kernel_norm: str = "report") -> RBFQFunction:
         """Scaler and centres from training (state, action) pairs; Q_i start at 0."""
         data = np.hstack([np.asarray(states, float), np.asarray(actions, float)])
         if data.shape[1] != STATE_DIM + ACTION_DIM:
@@ -133,33 +179,64 @@ class RBFQFunction:
         mean, scale = fit_scaler(data)
         centres = kmeans_centres(standardise(data, mean, scale), n_kernels, seed)
         return cls(mean, scale, centres, np.zeros(n_kernels), candidate_actions(centres, mean, scale), sigma2,
-                   normalised)
+                   kernel_norm)
+
+    @property
+    def n_kernels(self) -> int:
+        return len(self.weights)
 
     def features(self, state: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """k(s, a) for one state and each row of ``actions``: (len(actions), N)."""
         actions = np.atleast_2d(actions)
         x = np.hstack([np.broadcast_to(state, (len(actions), STATE_DIM)), actions])
-        return kernel_features(standardise(x, self.mean, self.scale), self.centres, self.sigma2, self.normalised)
+        return kernel_features(standardise(x, self.mean, self.scale), self.centres, self.sigma2, self.kernel_norm)
+
+    def pair_features(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """k(s_m, a_m) for paired rows of ``states`` (M, 6) and ``actions`` (M, 3): (M, N)."""
+        x = np.hstack([np.atleast_2d(states), np.atleast_2d(actions)])
+        return kernel_features(standardise(x, self.mean, self.scale), self.centres, self.sigma2, self.kernel_norm)
+
+    def state_kernels(self, states: np.ndarray) -> np.ndarray:
+        """The state factor of the raw Gaussian kernels, exp(-|s - mu_i^s|^2 / 2 sigma^2): (M, N)."""
+        s_std = standardise(np.atleast_2d(states), self.mean[:STATE_DIM], self.scale[:STATE_DIM])
+        return gaussian_kernels(s_std, self.centres[:, :STATE_DIM], self.sigma2)
+
+    @property
+    def candidate_kernels(self) -> np.ndarray:
+        """The gains factor of the raw kernels for every candidate, (C, N); cached until ``candidates`` is
+        replaced by another array."""
+        if self._cache is None or self._cache[0] is not self.candidates:
+            a_std = standardise(self.candidates, self.mean[STATE_DIM:], self.scale[STATE_DIM:])
+            self._cache = (self.candidates, gaussian_kernels(a_std, self.centres[:, STATE_DIM:], self.sigma2))
+        return self._cache[1]
+
+    def candidate_values(self, states: np.ndarray) -> np.ndarray:
+        """Q(s_m, c) for every state row and every candidate: (M, C), through the factorised kernels."""
+        ks = self.state_kernels(states)  # (M, N)
+        ka = self.candidate_kernels  # (C, N)
+        q = (ks * self.weights) @ ka.T
+        if self.kernel_norm == "partition":
+            return q / np.maximum(ks @ ka.T, 1e-300)
+        if self.kernel_norm == "report":
+            return q * report_constant(STATE_DIM + ACTION_DIM, self.sigma2)
+        return q
 
     def values(self, state: np.ndarray, actions: np.ndarray | None = None) -> np.ndarray:
         """Q(s, a) for each candidate (or each given action)."""
-        return self.features(state, self.candidates if actions is None else actions) @ self.weights
+        if actions is None:
+            return self.candidate_values(np.asarray(state, float)[None, :])[0]
+        return self.features(state, actions) @ self.weights
 
     def greedy(self, state: np.ndarray) -> int:
         """Index of the candidate with the highest Q(s, a)."""
         return int(np.argmax(self.values(state)))
 
     def update(self, state: np.ndarray, action: np.ndarray, target: float, alpha: float,
-               rule: str = "semi_gradient") -> float:
+               rule: str = "kernel_weighted") -> float:
         """One step toward ``target`` at (s, a); returns the TD error before the step."""
         k = self.features(state, action)[0]
         error = target - float(k @ self.weights)
-        if rule == "semi_gradient":
-            self.weights = semi_gradient_update(self.weights, k, target, alpha)
-        elif rule == "kernel_weighted":
-            self.weights = kernel_weighted_update(self.weights, k, target, alpha)
-        else:
-            raise ValueError(f"update rule must be one of {UPDATE_RULES}, got {rule!r}")
+        self.weights = apply_rule(rule, self.weights, k, target, alpha)
         return error
 
     # --- files ---
@@ -168,7 +245,7 @@ class RBFQFunction:
         path = Path(path)
         arrays = {"version": np.array(FORMAT_VERSION), "mean": self.mean, "scale": self.scale,
                   "centres": self.centres, "weights": self.weights, "candidates": self.candidates,
-                  "sigma2": np.array(self.sigma2), "normalised": np.array(self.normalised),
+                  "sigma2": np.array(self.sigma2), "kernel_norm": np.array(self.kernel_norm),
                   "settings_keys": np.array(list(self.settings), dtype=str),
                   "settings_values": np.array([str(v) for v in self.settings.values()], dtype=str)}
         fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
@@ -194,7 +271,7 @@ class RBFQFunction:
                 data = {k: z[k] for k in z.files}
         except Exception as exc:  # a truncated or foreign file raises many kinds of errors
             raise QFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
-        required = {"version", "mean", "scale", "centres", "weights", "candidates", "sigma2", "normalised"}
+        required = {"version", "mean", "scale", "centres", "weights", "candidates", "sigma2", "kernel_norm"}
         missing = required - set(data)
         if missing:
             raise QFileError(f"{path}: missing {', '.join(sorted(missing))}")
@@ -211,5 +288,8 @@ class RBFQFunction:
             raise QFileError(f"{path}: non-finite values")
         settings = dict(zip(data.get("settings_keys", np.array([], str)).tolist(),
                             data.get("settings_values", np.array([], str)).tolist(), strict=True))
-        return cls(data["mean"], data["scale"], data["centres"], data["weights"].astype(float), data["candidates"],
-                   float(data["sigma2"]), bool(data["normalised"]), settings)
+        try:
+            return cls(data["mean"], data["scale"], data["centres"], data["weights"].astype(float),
+                       data["candidates"], float(data["sigma2"]), str(data["kernel_norm"]), settings)
+        except ValueError as exc:
+            raise QFileError(f"{path}: {exc}") from None
