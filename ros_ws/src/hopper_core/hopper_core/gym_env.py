@@ -1,0 +1,144 @@
+"""A gymnasium environment over the gain-scheduling task: one ``step`` is one bound (hop).
+
+The scheduler's decision points (release, then every liftoff) are the environment's steps, so an agent
+faces exactly the semi-MDP the ROS scheduler node and the Q-learners see: observe the 6-D scheduler state
+(:data:`hopper_core.policy.STATE_NAMES`), choose gains ``(k_foot, kp_att, kd_att)`` that hold until the
+next decision, receive the bound's summed reward (:attr:`BoundRecord.reward`). The physics is driven by the
+same :class:`~hopper_core.episode.Episode` tick driver and :class:`~hopper_core.controller.RaibertController`
+as :func:`~hopper_core.episode.run_episode`, so fixed gains score here exactly what they score there.
+
+An episode is ~10 bounds. ``terminated`` means the robot fell; ``truncated`` means the 500 reward steps
+(5 s) ran out. Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_core.gym_env:
+HopperGain-v0")`` imports it for you.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Literal
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from hopper_core.controller import RaibertController
+from hopper_core.episode import Episode, EpisodeConfig, Tick
+from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.initial_conditions import SET_SPEED_SD, InitialCondition, sample_initial_conditions
+from hopper_core.policy import STATE_NAMES, BoundRecord, scheduler_state
+from hopper_core.sim import HopperSim
+
+ENV_ID = "HopperGain-v0"
+
+DEFAULT_CANDIDATES = np.array([HAND_TUNED.as_array() * s for s in (
+    (1.0, 1.0, 1.0),
+    (0.5, 1.0, 1.0), (2.0, 1.0, 1.0),
+    (1.0, 0.5, 1.0), (1.0, 2.0, 1.0),
+    (1.0, 1.0, 0.5), (1.0, 1.0, 2.0),
+)])
+"""Discrete actions by default: the hand-tuned gains (index 0), then each gain alone halved and doubled."""
+
+
+class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
+    """Choose the controller gains of each bound of a hopper episode.
+
+    ``action_type="box"``: the action is the gain vector, inside :func:`~hopper_core.gains.gain_bounds`;
+    values outside are clipped to it (as every scheduler's are, :meth:`Gains.clipped`) and non-finite
+    values raise ``ValueError``. ``action_type="discrete"``: the action indexes ``candidates`` (C, 3),
+    default :data:`DEFAULT_CANDIDATES`.
+
+    ``reset`` draws the release from the training distribution (tilt, drop height and a sideways throw
+    of sd :data:`SET_SPEED_SD`), seeded from the env's ``np_random``; ``options={"initial_condition": ic}``
+    forces one. ``info`` carries the bound index, its reward steps and duration, the episode's reward
+    steps so far, the fall flag, the simulated time and the gains applied (after clipping).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}  # headless: no rendering
+
+    def __init__(self, action_type: Literal["box", "discrete"] = "box", candidates: np.ndarray | None = None,
+                 config: EpisodeConfig | None = None) -> None:
+        self.config = config if config is not None else EpisodeConfig()
+        low, high = gain_bounds()
+        if action_type == "box":
+            if candidates is not None:
+                raise ValueError("candidates are for action_type='discrete'")
+            self.candidates: np.ndarray | None = None
+            self.action_space = spaces.Box(low, high, dtype=np.float64)
+        elif action_type == "discrete":
+            cands = np.array(DEFAULT_CANDIDATES if candidates is None else candidates, dtype=np.float64)
+            if cands.ndim != 2 or cands.shape[1] != 3 or len(cands) == 0:
+                raise ValueError(f"candidates must have shape (C, 3) with C >= 1, got {cands.shape}")
+            for row in cands:
+                Gains.from_array(row)  # raises if a candidate leaves the safe ranges
+            self.candidates = cands
+            self.action_space = spaces.Discrete(len(cands))
+        else:
+            raise ValueError(f"action_type must be 'box' or 'discrete', got {action_type!r}")
+        self.action_type = action_type
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(STATE_NAMES),), dtype=np.float64)
+        self.sim: HopperSim | None = HopperSim(self.config.robot)
+        self.episode: Episode | None = None  # the running episode (its result() once it is over)
+        self._controller = RaibertController(self.config.controller)
+        self._tick: Tick | None = None  # the tick whose decision step() takes next
+
+    def gains_for(self, action: np.ndarray | int) -> Gains:
+        """The gains an action stands for (Box: clipped to the safe ranges; Discrete: the candidate)."""
+        if self.candidates is None:
+            return Gains.clipped(np.asarray(action, dtype=np.float64))
+        return Gains.from_array(self.candidates[int(action)])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if self.sim is None:
+            raise RuntimeError("the environment is closed")
+        ic = (options or {}).get("initial_condition")
+        if ic is None:
+            ic_seed = int(self.np_random.integers(2**63))
+            ic = sample_initial_conditions(1, ic_seed, speed_sd=SET_SPEED_SD)[0]
+        elif not isinstance(ic, InitialCondition):
+            raise TypeError(f"options['initial_condition'] must be an InitialCondition, got {type(ic).__name__}")
+        self.episode = Episode(self.sim, ic, self.config)
+        self._controller = RaibertController(self.config.controller)  # fresh gait history, as run_episode
+        self._tick = self.episode.next_tick()
+        assert self._tick is not None and self._tick.decision is not None  # the release is bound 0's decision
+        return self._tick.decision.state.copy(), {"bound": 0, "steps": 0, "time": self.sim.time,
+                                                  "initial_condition": ic}
+
+    def step(self, action: np.ndarray | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Run one bound with the gains of ``action``: from this decision up to the next, a fall, or the end."""
+        run, tick, sim = self.episode, self._tick, self.sim
+        if run is None or tick is None or tick.decision is None or sim is None:
+            raise RuntimeError("call reset() first (the episode is over or was never started)")
+        gains = self.gains_for(action)
+        self._controller.set_gains(gains)
+        run.decide(gains)
+        record: BoundRecord | None = None
+        while True:
+            command, _ = self._controller.step(tick.observation)
+            run.apply(command)
+            tick = run.next_tick()
+            if tick is None:
+                record = run.final
+                obs = scheduler_state(sim.observe())
+                break
+            if tick.closed is not None:
+                record = tick.closed
+            if tick.decision is not None:
+                obs = tick.decision.state.copy()
+                break
+        assert record is not None
+        self._tick = tick
+        info = {"bound": record.index, "bound_steps": record.steps, "bound_duration": record.duration,
+                "steps": run.step, "fallen": run.fallen, "time": sim.time, "gains": gains.as_array()}
+        return obs, float(record.reward), run.fallen, run.done and not run.fallen, info
+
+    def close(self) -> None:
+        """Close the PyBullet world (idempotent)."""
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+        super().close()
+
+
+if ENV_ID not in gymnasium.registry:  # a second import (or a reload) must not re-register
+    gymnasium.register(id=ENV_ID, entry_point="hopper_core.gym_env:HopperGainEnv")
