@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from hopper_core.batch import batch_pass, bellman_error, bellman_targets, transitions_from_episodes
+from hopper_core.batch import (
+    batch_pass,
+    bellman_error,
+    bellman_targets,
+    fitted_q_iteration,
+    transitions_from_episodes,
+)
 from hopper_core.evaluation import run_episodes
 from hopper_core.initial_conditions import training_set
 from hopper_core.policy import RandomGainsPolicy
@@ -52,3 +58,63 @@ def test_sarsa_targets_use_the_next_action_taken(data):
     assert qlearn[j] == pytest.approx(t.rewards[j] + 0.9 * q.values(t.next_states[j]).max())
     with pytest.raises(ValueError, match="algorithm"):
         bellman_targets(q, t, algorithm="td_lambda")
+
+
+def reference_pass(q, t, alpha, rule, algorithm):
+    """The report's pass written plainly, one transition at a time, every kernel recomputed."""
+    for i in range(len(t)):
+        if t.terminal[i]:
+            target = t.rewards[i]
+        elif algorithm == "q_learning":
+            target = t.rewards[i] + 0.9 * q.values(t.next_states[i]).max()
+        else:
+            target = t.rewards[i] + 0.9 * q.values(t.next_states[i], t.next_actions[i][None])[0]
+        q.update(t.states[i], t.actions[i], float(target), alpha, rule)
+
+
+@pytest.mark.parametrize(("kernel_norm", "rule", "algorithm"), [
+    ("report", "kernel_weighted", "q_learning"), ("partition", "kernel_weighted", "sarsa"),
+    ("none", "semi_gradient", "q_learning"), ("partition", "semi_gradient", "q_learning")])
+def test_the_fast_pass_is_the_sequential_pass(data, kernel_norm, rule, algorithm):
+    _, t = data
+    fast = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm=kernel_norm)
+    slow = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm=kernel_norm)
+    alpha = 0.5 if kernel_norm == "partition" else 1e-3
+    batch_pass(fast, t, alpha, rule=rule, algorithm=algorithm)
+    reference_pass(slow, t, alpha, rule, algorithm)
+    assert np.any(fast.weights != 0)
+    assert fast.weights == pytest.approx(slow.weights, rel=1e-9, abs=1e-12)
+
+
+def test_averaging_fitted_q_iteration_is_a_gamma_contraction(data):
+    # With partition kernels the averaging fit is a gamma-contraction in the max norm: the largest change
+    # of a Q_i shrinks by at least gamma per iteration, and Q stays within what the rewards allow.
+    _, t = data
+    q = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm="partition", sigma2=1.0)
+    changes = np.array(fitted_q_iteration(q, t, iterations=80, gamma=0.9))
+    assert np.all(changes[1:] <= 0.9 * changes[:-1] + 1e-9)
+    assert changes[-1] < 1e-3 * changes[0]  # at its fixed point: the projected Bellman error is ~0
+    assert np.all(q.weights <= t.rewards.max() / (1 - 0.9)) and np.all(q.weights >= min(0.0, t.rewards.min()))
+    again = fitted_q_iteration(q, t, iterations=1)
+    assert again[0] < 1e-2
+
+
+def test_ridge_fitted_q_iteration_runs_and_bad_fits_are_named(data):
+    _, t = data
+    q = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm="none")
+    changes = fitted_q_iteration(q, t, iterations=3, fit="ridge")
+    assert len(changes) == 3 and np.all(np.isfinite(q.weights)) and np.any(q.weights != 0)
+    with pytest.raises(ValueError, match="fit must be one of"):
+        fitted_q_iteration(q, t, fit="lasso")
+
+
+def test_the_reports_rule_with_partition_kernels_settles(data):
+    # Exp. 1's schedule alpha = 0.8 exp(-i): each pass moves the Q_i less than the one before.
+    _, t = data
+    q = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm="partition")
+    moves = []
+    for i in range(5):
+        before = q.weights.copy()
+        batch_pass(q, t, alpha=0.8 * np.exp(-i))
+        moves.append(np.max(np.abs(q.weights - before)))
+    assert np.all(np.diff(moves) < 0) and np.all(np.isfinite(q.weights))

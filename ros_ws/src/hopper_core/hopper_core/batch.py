@@ -1,16 +1,22 @@
-"""Batch Q-learning over recorded bounds, as in the report: transitions from episodes, passes over the batch.
+"""Batch Q-learning over recorded bounds: the report's sequential passes, and ridge fitted Q iteration.
 
 A transition is one bound (a semi-MDP step): the state at its decision, the gains used, the reward summed
 over the bound, the number of 10 ms reward steps it lasted, and the state at the next decision. A bound that
 ends in a fall is terminal; the last bound of an episode that reached its 5 s limit is cut off mid-bound and
 has no next decision, so it is left out (there is nothing to bootstrap from).
 
-Work in progress (issue 4). Measured on 6 training episodes with 10 kernels, five passes: the report's
-kernel-weighted rule with unnormalised kernels diverges (each Q_i is pulled to the target while
-Q = sum k_i Q_i, so the bootstrap grows by gamma * sum k_i > 1); with the report's normalising constant
-the steps are about 5e-5 of the error and Q barely moves; the semi-gradient rule with alpha |k|^2 = 0.5 stays
-finite but raised the mean squared Bellman error from 2.1e3 to 4.0e3. The experiments need a better-posed
-batch method (ridge-regularised fitted Q iteration, LSPI) beside the report's rule.
+Two batch learners:
+
+* :func:`batch_pass`, the report's method: one pass over the transitions in recorded order, one update per
+  transition, each target computed with the Q-function as it is at that moment (exactly sequential; the
+  kernels that do not change between updates are computed once per pass, not once per transition).
+* :func:`fitted_q_iteration` (Ernst et al. 2005), an extension: each iteration computes all targets with the
+  current Q and refits every Q_i at once by ridge regression. It has no step size to tune and does not
+  depend on the order of the data.
+
+Measured on small data (6 episodes, 10 kernels): the report's rule with unscaled kernels diverges (the
+bootstrap grows by gamma * sum_i k_i > 1, see :mod:`hopper_core.qfunction`); with the report's constant it
+is stable but Q is almost myopic.
 """
 
 from __future__ import annotations
@@ -21,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hopper_core.episode import EpisodeResult
-from hopper_core.qfunction import RBFQFunction, kernel_features, semi_mdp_discount, standardise
+from hopper_core.qfunction import RBFQFunction, apply_rule, report_constant, semi_mdp_discount
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,12 @@ class Transitions:
 
     def __len__(self) -> int:
         return len(self.rewards)
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in TRANSITION_FIELDS}
+
+
+TRANSITION_FIELDS = ("states", "actions", "rewards", "steps", "next_states", "next_actions", "terminal")
 
 
 def transitions_from_episodes(results: Sequence[EpisodeResult]) -> Transitions:
@@ -55,49 +67,121 @@ def transitions_from_episodes(results: Sequence[EpisodeResult]) -> Transitions:
     return Transitions(*(np.array(c, dtype=float) for c in cols[:6]), terminal=np.array(cols[6], dtype=bool))
 
 
-def max_next_values(q: RBFQFunction, next_states: np.ndarray, chunk: int = 256) -> np.ndarray:
-    """max over the candidate gains of Q(s', a') for every next state (chunked: M x C x N can be large)."""
-    out = np.empty(len(next_states))
-    c = len(q.candidates)
-    for start in range(0, len(next_states), chunk):
-        s = next_states[start:start + chunk]
-        x = np.hstack([np.repeat(s, c, axis=0), np.tile(q.candidates, (len(s), 1))])
-        k = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm)
-        out[start:start + len(s)] = (k @ q.weights).reshape(len(s), c).max(axis=1)
-    return out
+def discounts(data: Transitions, gamma: float = 0.9, per_step_discount: bool = False) -> np.ndarray:
+    """The discount of each transition (gamma per decision, or gamma^steps)."""
+    return np.array([semi_mdp_discount(gamma, int(n), per_step_discount) for n in data.steps])
+
+
+# --- Q over the candidates of many next states, through the factorised kernels ---
+@dataclass(frozen=True)
+class NextStateKernels:
+    """What the max over candidates needs for each next state, computed once per batch."""
+
+    state: np.ndarray  # (M, N) raw state kernels of s'
+    partition: np.ndarray | None  # (M, C) sum_i k_i(s', c) for kernel_norm "partition", else None
+    factor: float  # the constant in front of every kernel (1, or the report's)
+
+    @classmethod
+    def of(cls, q: RBFQFunction, next_states: np.ndarray) -> NextStateKernels:
+        ks = q.state_kernels(next_states)
+        partition = ks @ q.candidate_kernels.T if q.kernel_norm == "partition" else None
+        factor = report_constant(q.centres.shape[1], q.sigma2) if q.kernel_norm == "report" else 1.0
+        return cls(ks, partition, factor)
+
+    def candidate_values(self, q: RBFQFunction, rows: slice | int) -> np.ndarray:
+        """Q(s'_m, c) for the selected rows and every candidate."""
+        values = (self.state[rows] * q.weights) @ q.candidate_kernels.T
+        return values / self.partition[rows] if self.partition is not None else values * self.factor
+
+
+def max_next_values(q: RBFQFunction, next_states: np.ndarray) -> np.ndarray:
+    """max over the candidate gains of Q(s', a') for every next state."""
+    return NextStateKernels.of(q, next_states).candidate_values(q, slice(None)).max(axis=1)
 
 
 def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_step_discount: bool = False,
                     algorithm: str = "q_learning") -> np.ndarray:
     """r + discount * (max_a' Q(s', a') for Q-learning, or Q(s', a'_taken) for SARSA); r alone if terminal."""
-    discounts = np.array([semi_mdp_discount(gamma, int(n), per_step_discount) for n in data.steps])
     if algorithm == "q_learning":
         nxt = max_next_values(q, data.next_states)
     elif algorithm == "sarsa":
-        x = np.hstack([data.next_states, data.next_actions])
-        nxt = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm) @ q.weights
+        nxt = q.pair_features(data.next_states, data.next_actions) @ q.weights
     else:
         raise ValueError(f"algorithm must be q_learning or sarsa, got {algorithm!r}")
-    return data.rewards + np.where(data.terminal, 0.0, discounts * nxt)
+    return data.rewards + np.where(data.terminal, 0.0, discounts(data, gamma, per_step_discount) * nxt)
 
 
 def bellman_error(q: RBFQFunction, data: Transitions, gamma: float = 0.9, algorithm: str = "q_learning") -> float:
     """Mean squared TD error over the batch."""
-    x = np.hstack([data.states, data.actions])
-    values = kernel_features(standardise(x, q.mean, q.scale), q.centres, q.sigma2, q.kernel_norm) @ q.weights
+    values = q.pair_features(data.states, data.actions) @ q.weights
     return float(np.mean((bellman_targets(q, data, gamma, algorithm=algorithm) - values) ** 2))
 
 
+# --- the report's method ---
 def batch_pass(q: RBFQFunction, data: Transitions, alpha: float, gamma: float = 0.9, rule: str = "kernel_weighted",
                algorithm: str = "q_learning", per_step_discount: bool = False) -> float:
-    """One pass over the batch in order, one update per transition (the report's batch Q-learning).
+    """One pass over the batch in order, one update per transition, targets from the current Q.
 
-    Returns the mean absolute TD error seen during the pass.
+    Updates ``q.weights`` in place; returns the mean absolute TD error seen during the pass.
     """
-    errors = []
-    for i in range(len(data)):
-        one = Transitions(data.states[i:i + 1], data.actions[i:i + 1], data.rewards[i:i + 1], data.steps[i:i + 1],
-                          data.next_states[i:i + 1], data.next_actions[i:i + 1], data.terminal[i:i + 1])
-        target = float(bellman_targets(q, one, gamma, per_step_discount, algorithm)[0])
-        errors.append(abs(q.update(data.states[i], data.actions[i], target, alpha, rule)))
-    return float(np.mean(errors))
+    if algorithm not in ("q_learning", "sarsa"):
+        raise ValueError(f"algorithm must be q_learning or sarsa, got {algorithm!r}")
+    taken = q.pair_features(data.states, data.actions)
+    disc = discounts(data, gamma, per_step_discount)
+    nxt = NextStateKernels.of(q, data.next_states) if algorithm == "q_learning" else None
+    nxt_taken = q.pair_features(data.next_states, data.next_actions) if algorithm == "sarsa" else None
+    w = q.weights.copy()
+    errors = np.empty(len(data))
+    for m in range(len(data)):
+        q.weights = w
+        target = float(data.rewards[m])
+        if not data.terminal[m]:
+            bootstrap = nxt.candidate_values(q, m).max() if nxt is not None else nxt_taken[m] @ w
+            target += disc[m] * float(bootstrap)
+        k = taken[m]
+        errors[m] = target - float(k @ w)
+        w = apply_rule(rule, w, k, target, alpha)
+    q.weights = w
+    return float(np.mean(np.abs(errors)))
+
+
+# --- an extension: fitted Q iteration ---
+def averaging_weights(features: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Q_i = sum_m k_i(x_m) y_m / sum_m k_i(x_m): where the report's rule settles for fixed targets and a small
+    step (each Q_i is the kernel-weighted average of the targets near its centre)."""
+    mass = features.sum(axis=0)
+    return (features.T @ targets) / np.maximum(mass, 1e-300)
+
+
+def ridge_weights(features: np.ndarray, targets: np.ndarray, ridge: float = 1e-3) -> np.ndarray:
+    """argmin_w |K w - y|^2 + lambda |w|^2, with lambda = ``ridge`` * mean diagonal of K^T K (scale-free)."""
+    gram = features.T @ features
+    lam = ridge * float(np.mean(np.diag(gram)))
+    return np.linalg.solve(gram + lam * np.eye(len(gram)), features.T @ targets)
+
+
+FITS = ("average", "ridge")
+
+
+def fitted_q_iteration(q: RBFQFunction, data: Transitions, iterations: int = 30, gamma: float = 0.9,
+                       fit: str = "average", ridge: float = 1e-3, algorithm: str = "q_learning",
+                       per_step_discount: bool = False) -> list[float]:
+    """Repeat: all targets from the current Q, then every Q_i at once. Returns the largest change of a Q_i
+    at each iteration; ``q.weights`` ends at the last fit.
+
+    ``fit="average"`` (the default) is the report's rule solved to its fixed point for the current targets.
+    With ``kernel_norm="partition"`` Q(s', a') is a convex combination of the Q_i and each Q_i a convex
+    combination of targets, so an iteration is a gamma-contraction in the max norm (an "averager", Gordon
+    1995): it converges from any start. ``fit="ridge"`` is least squares; it has no such guarantee, and with
+    sigma^2 = 25 (near-collinear kernels) it overestimates through the max over candidates.
+    """
+    if fit not in FITS:
+        raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
+    features = q.pair_features(data.states, data.actions)
+    changes = []
+    for _ in range(iterations):
+        targets = bellman_targets(q, data, gamma, per_step_discount, algorithm)
+        new = averaging_weights(features, targets) if fit == "average" else ridge_weights(features, targets, ridge)
+        changes.append(float(np.max(np.abs(new - q.weights))))
+        q.weights = new
+    return changes

@@ -12,6 +12,7 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -44,13 +45,62 @@ class Evaluation:
 
 _worker_sim: HopperSim | None = None
 
+Job = tuple[int, InitialCondition, GainsPolicy]
+"""One episode to run: (episode index given to the policy, initial condition, policy)."""
 
-def _episode_job(args: tuple[int, InitialCondition, GainsPolicy, EpisodeConfig]) -> EpisodeResult:
+
+def _episode_job(args: tuple[Job, EpisodeConfig]) -> EpisodeResult:
     global _worker_sim
-    index, ic, policy, config = args
+    (index, ic, policy), config = args
     if _worker_sim is None:
         _worker_sim = HopperSim(config.robot)
     return run_episode(ic, policy, config, sim=_worker_sim, episode=index)
+
+
+def run_jobs(jobs: Sequence[Job], config: EpisodeConfig | None = None, workers: int = 1,
+             progress: str | None = None) -> list[EpisodeResult]:
+    """Run the episodes, in order or over ``workers`` processes (0 = one per core); results in job order.
+
+    With ``progress`` (a label), a progress bar goes to stderr.
+    """
+    config = config if config is not None else EpisodeConfig()
+    workers = workers or os.cpu_count() or 1
+    bar = _progress_bar(len(jobs), progress)
+    try:
+        if workers <= 1 or len(jobs) <= 1:
+            with HopperSim(config.robot) as sim:
+                results = []
+                for index, ic, policy in jobs:
+                    results.append(run_episode(ic, policy, config, sim=sim, episode=index))
+                    bar.update(1)
+                return results
+        # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
+        context = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+            results = []
+            chunk = max(1, min(8, len(jobs) // (4 * workers)))
+            for result in pool.map(_episode_job, [(job, config) for job in jobs], chunksize=chunk):
+                results.append(result)
+                bar.update(1)
+            return results
+    finally:
+        bar.close()
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress_bar(total: int, label: str | None) -> Any:  # tqdm, or a stand-in without a label
+    if label is None:
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="ep", leave=False, mininterval=1.0)
 
 
 def run_episodes(
@@ -58,19 +108,19 @@ def run_episodes(
     conditions: Sequence[InitialCondition],
     config: EpisodeConfig | None = None,
     workers: int = 1,
+    progress: str | None = None,
 ) -> list[EpisodeResult]:
-    """Run one episode per condition, in order or over ``workers`` processes (0 = one per core)."""
-    config = config if config is not None else EpisodeConfig()
-    jobs = [(i, ic, policy, config) for i, ic in enumerate(conditions)]
-    if workers == 0:
-        workers = os.cpu_count() or 1
-    if workers <= 1 or len(jobs) <= 1:
-        with HopperSim(config.robot) as sim:
-            return [run_episode(ic, policy, config, sim=sim, episode=i) for i, ic, _, _ in jobs]
-    # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        return list(pool.map(_episode_job, jobs, chunksize=max(1, len(jobs) // (4 * workers))))
+    """Run one episode per condition (episode ``i`` on condition ``i``), in order or over ``workers``."""
+    return run_jobs([(i, ic, policy) for i, ic in enumerate(conditions)], config, workers, progress)
+
+
+def evaluation_of(results: Sequence[EpisodeResult]) -> Evaluation:
+    """The per-case outcomes of finished episodes."""
+    return Evaluation(
+        totals=np.array([r.total_reward for r in results]),
+        fallen=np.array([r.fallen for r in results]),
+        steps=np.array([r.steps for r in results]),
+    )
 
 
 def evaluate(
@@ -80,9 +130,18 @@ def evaluate(
     workers: int = 1,
 ) -> Evaluation:
     """ATR, fall rate and per-case totals of ``policy`` on ``conditions``."""
-    results = run_episodes(policy, conditions, config, workers)
-    return Evaluation(
-        totals=np.array([r.total_reward for r in results]),
-        fallen=np.array([r.fallen for r in results]),
-        steps=np.array([r.steps for r in results]),
-    )
+    return evaluation_of(run_episodes(policy, conditions, config, workers))
+
+
+def evaluate_many(
+    policies: Sequence[GainsPolicy],
+    conditions: Sequence[InitialCondition],
+    config: EpisodeConfig | None = None,
+    workers: int = 1,
+    progress: str | None = None,
+) -> list[Evaluation]:
+    """:func:`evaluate` of several policies on the same conditions, sharing one pool of workers."""
+    jobs = [(i, ic, policy) for policy in policies for i, ic in enumerate(conditions)]
+    results = run_jobs(jobs, config, workers, progress)
+    n = len(conditions)
+    return [evaluation_of(results[k * n:(k + 1) * n]) for k in range(len(policies))]

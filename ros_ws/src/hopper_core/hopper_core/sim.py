@@ -78,6 +78,7 @@ class HopperSim:
         self.robot = -1
         self.ground = -1
         self.steps = 0
+        self._observed: tuple[int, Observation] | None = None  # (steps, observation) of the last read
         self._shin = JOINT_NAMES.index("leg")
         self._command = SAFE_COMMAND
         self.reset(InitialCondition())
@@ -133,6 +134,7 @@ class HopperSim:
         self._apply_friction()
         c.resetBaseVelocity(self.robot, [ic.vx, ic.vy, 0.0], [0.0, 0.0, 0.0])
         self.steps = 0
+        self._observed = None
         self._command = SAFE_COMMAND
         self._apply_hip_command()
         return self.observe()
@@ -197,6 +199,7 @@ class HopperSim:
             set_motor(robot, shin, torque, force=-(k * q + b * qd + extend), physicsClientId=cid)
             step(physicsClientId=cid)
         self.steps += n
+        self._observed = None
 
     @property
     def time_ns(self) -> int:
@@ -210,13 +213,16 @@ class HopperSim:
 
     # --- sensing ---
     def true_observation(self) -> Observation:
-        """The robot's exact state."""
+        """The robot's exact state (read once per physics step: a second call before the next step, as an
+        episode makes at each reward step, returns the same object)."""
+        if self._observed is not None and self._observed[0] == self.steps:
+            return self._observed[1]
         c = self._client
         pos, orn = c.getBasePositionAndOrientation(self.robot)
         lin, ang = c.getBaseVelocity(self.robot)
         states = c.getJointStates(self.robot, [0, 1, 2])
         to_body = quaternion_to_matrix(np.array(orn)).T
-        return Observation(
+        obs = Observation(
             time=self.time,
             position=np.array(pos),
             orientation=np.array(orn),
@@ -225,6 +231,8 @@ class HopperSim:
             joint_positions=np.array([s[0] for s in states]),
             joint_velocities=np.array([s[1] for s in states]),
         )
+        self._observed = (self.steps, obs)
+        return obs
 
     def observe(self, true: Observation | None = None) -> Observation:
         """What the sensors report: the true state (read now unless given) with the IMU attitude bias added."""
