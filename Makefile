@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_co
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench lint urdf lock clean venv
+.PHONY: demo test bench reproduce lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -29,6 +29,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_core.py && $(PY) bench/bench_graph.py
+
+# The report's batch experiments with baselines and CIs: results/reproduce/ (summary.json, tables, figures).
+reproduce: $(STAMP)
+	$(VENV)/bin/hopper reproduce --out results/reproduce
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

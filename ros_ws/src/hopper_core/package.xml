@@ -4,12 +4,18 @@
   <name>hopper_core</name>
   <version>0.1.0</version>
   <description>Pure-Python core of the Raibert hopper gain scheduler: robot model, PyBullet simulation,
-    Raibert controller, reward, episodes and evaluation. Imports no ROS.</description>
+    Raibert controller, reward, episodes, evaluation and learning (RBF Q-function, batch and online
+    Q-learning, a gymnasium environment). Imports no ROS.</description>
   <maintainer email="maintainers@hopper-gains.dev">Hopper gain scheduling maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-sklearn</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- pip only (no rosdep key): pybullet, cma, gymnasium; requirements.txt pins them -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

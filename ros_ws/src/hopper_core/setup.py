@@ -17,7 +17,7 @@ setup(
     zip_safe=False,
     maintainer="Hopper gain scheduling maintainers",
     maintainer_email="maintainers@hopper-gains.dev",
-    description="Raibert hopper model, simulation, controller, episodes and evaluation (no ROS).",
+    description="Raibert hopper model, simulation, controller, episodes, evaluation and learning (no ROS).",
     license="Apache-2.0",
     python_requires=">=3.11",
     entry_points={"console_scripts": ["hopper-demo = hopper_core.demo:main"]},

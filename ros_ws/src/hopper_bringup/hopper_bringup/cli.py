@@ -8,6 +8,7 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
     hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
     hopper node list
     hopper param list NODE | get NODE NAME | set NODE NAME VALUE
+    hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
 """
 
 from __future__ import annotations
@@ -155,6 +156,12 @@ def cmd_param(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from hopper_core.reproduce import main as reproduce_main
+
+    return reproduce_main(args.args)
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="hopper", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
@@ -208,10 +215,18 @@ def parser() -> argparse.ArgumentParser:
     pset.add_argument("name")
     pset.add_argument("value")
     param.set_defaults(func=cmd_param)
+
+    reproduce = sub.add_parser("reproduce", add_help=False, help="the report's batch Q-learning experiments with "
+                               "baselines and confidence intervals (hopper reproduce --help)")
+    reproduce.add_argument("args", nargs=argparse.REMAINDER)
+    reproduce.set_defaults(func=cmd_reproduce)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["reproduce"]:  # its own parser (argparse's REMAINDER does not pass options through)
+        return cmd_reproduce(argparse.Namespace(args=argv[1:]))
     args = parser().parse_args(argv)
     try:
         return args.func(args)

@@ -100,7 +100,7 @@ def _progress_bar(total: int, label: str | None) -> Any:  # tqdm, or a stand-in 
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=label, unit="ep", leave=False, mininterval=1.0)
+    return tqdm(total=total, desc=label, unit="ep", leave=False, mininterval=1.0, disable=None)  # off without a tty
 
 
 def run_episodes(

@@ -1,0 +1,77 @@
+"""The reproduction pipeline end to end on a tiny budget, its cache, and the statistics it reports."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hopper_core.gains import GAIN_RANGES
+from hopper_core.initial_conditions import test_set
+from hopper_core.reproduce import METHODS, ReproduceConfig, run
+from hopper_core.stats import bootstrap_ci, paired_comparison
+from hopper_core.tuning import best_fixed_gains
+
+TINY = ReproduceConfig(seeds=(0, 1), n_episodes=16, n_test=4, n_kernels=8, exp1_passes=2, exp2_passes=2,
+                       exp2_eval_every=1, fqi_iterations=5, cma_conditions_per_candidate=1)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reproduce")
+    summary = run(TINY, root / "out", root / "cache", workers=2)
+    return root, summary
+
+
+def test_the_run_writes_summary_table_cases_and_figures(tiny_run):
+    root, summary = tiny_run
+    out = root / "out"
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk == summary
+    assert summary["n_seeds"] == 2 and summary["n_test_cases"] == 4 and summary["wall_s"] > 0
+    for m in METHODS:
+        assert summary[f"atr_{m}_ci_low"] <= summary[f"atr_{m}"] <= summary[f"atr_{m}_ci_high"], m
+        assert 0.0 <= summary[f"fall_rate_{m}"] <= 1.0
+    assert summary["diff_learned_exp1_vs_best_fixed_ci_low"] <= summary["diff_learned_exp1_vs_best_fixed"]
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [r["method"] for r in rows] == list(METHODS)
+    cases = list(csv.reader(open(out / "per_case.csv")))
+    assert len(cases) == 1 + 1 + 2 * (len(METHODS) - 1)  # header, hand-tuned once, every other method per seed
+    assert "| method | ATR |" in (out / "results.md").read_text()
+    for fig in ("fig2_exp1.png", "fig3_exp2.png"):
+        assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / fig).stat().st_size > 10_000
+
+
+def test_a_second_run_reuses_the_cache_and_gives_the_same_numbers(tiny_run):
+    root, summary = tiny_run
+    cached = sorted(p.name for p in (root / "cache").iterdir())
+    assert sum(n.startswith("data-") for n in cached) == 2 and sum(n.startswith("seed-") for n in cached) == 2
+    mtimes = {p.name: p.stat().st_mtime_ns for p in (root / "cache").iterdir()}
+    again = run(TINY, root / "again", root / "cache", workers=1)
+    assert {k: v for k, v in again.items() if k != "wall_s"} == {k: v for k, v in summary.items() if k != "wall_s"}
+    assert {p.name: p.stat().st_mtime_ns for p in (root / "cache").iterdir()} == mtimes  # nothing re-simulated
+
+
+def test_bootstrap_intervals_cover_the_mean_and_collapse_without_spread():
+    rng = np.random.default_rng(0)
+    values = rng.normal(400.0, 30.0, size=(5, 30))
+    ci = bootstrap_ci(values)
+    assert ci.low < values.mean() < ci.high and ci.high - ci.low < 40
+    flat = bootstrap_ci(np.full((3, 10), 7.0))
+    assert flat.mean == flat.low == flat.high == 7.0
+
+
+def test_paired_comparison_counts_wins_and_broadcasts_a_seed_free_reference():
+    reference = np.array([[100.0, 200.0, 300.0, 400.0]])
+    method = np.array([[110.0, 200.0, 290.0, 420.0], [110.0, 200.0, 290.0, 420.0]])
+    c = paired_comparison(method, reference)
+    assert (c.wins, c.losses, c.ties) == (2, 1, 1)
+    assert c.difference.mean == pytest.approx(5.0)
+
+
+def test_cma_es_stays_within_budget_and_safe_ranges():
+    result = best_fixed_gains(test_set()[:3], budget_episodes=15, conditions_per_candidate=1, seed=0, workers=1)
+    assert result.episodes <= 15 and result.generations == 2 and len(result.history) == 2
+    for name, value in zip(GAIN_RANGES, result.gains.as_array(), strict=True):
+        low, high = GAIN_RANGES[name]
+        assert low <= value <= high
