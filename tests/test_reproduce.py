@@ -6,8 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from hopper_core.gains import GAIN_RANGES
+from hopper_core.evaluation import evaluate, evaluate_deterministic
+from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
 from hopper_core.initial_conditions import test_set
+from hopper_core.policy import FixedGainsPolicy
 from hopper_core.reproduce import METHODS, ReproduceConfig, run
 from hopper_core.stats import bootstrap_ci, paired_comparison
 from hopper_core.tuning import best_fixed_gains
@@ -33,9 +35,9 @@ def test_the_run_writes_summary_table_cases_and_figures(tiny_run):
         assert summary[f"atr_{m}_ci_low"] <= summary[f"atr_{m}"] <= summary[f"atr_{m}_ci_high"], m
         assert 0.0 <= summary[f"fall_rate_{m}"] <= 1.0
     assert summary["diff_learned_exp1_vs_best_fixed_ci_low"] <= summary["diff_learned_exp1_vs_best_fixed"]
-    rows = list(csv.DictReader(open(out / "results.csv")))
+    rows = list(csv.DictReader((out / "results.csv").read_text().splitlines()))
     assert [r["method"] for r in rows] == list(METHODS)
-    cases = list(csv.reader(open(out / "per_case.csv")))
+    cases = list(csv.reader((out / "per_case.csv").read_text().splitlines()))
     assert len(cases) == 1 + 1 + 2 * (len(METHODS) - 1)  # header, hand-tuned once, every other method per seed
     assert "| method | ATR |" in (out / "results.md").read_text()
     for fig in ("fig2_exp1.png", "fig3_exp2.png"):
@@ -67,6 +69,16 @@ def test_paired_comparison_counts_wins_and_broadcasts_a_seed_free_reference():
     c = paired_comparison(method, reference)
     assert (c.wins, c.losses, c.ties) == (2, 1, 1)
     assert c.difference.mean == pytest.approx(5.0)
+
+
+def test_deterministic_policies_that_choose_alike_share_episodes_exactly():
+    starts = test_set()[:3]
+    hand, other = FixedGainsPolicy(HAND_TUNED), FixedGainsPolicy(Gains(0.1, 30.0, 0.1))
+    evals, ran = evaluate_deterministic([hand, other, FixedGainsPolicy(HAND_TUNED)], starts, workers=1)
+    assert ran == 6  # the third policy chooses like the first: its episodes are reused
+    direct = evaluate(FixedGainsPolicy(HAND_TUNED), starts)
+    assert np.array_equal(evals[2].totals, direct.totals) and np.array_equal(evals[0].totals, direct.totals)
+    assert not np.array_equal(evals[1].totals, direct.totals)
 
 
 def test_cma_es_stays_within_budget_and_safe_ranges():

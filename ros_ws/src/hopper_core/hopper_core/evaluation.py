@@ -145,3 +145,38 @@ def evaluate_many(
     results = run_jobs(jobs, config, workers, progress)
     n = len(conditions)
     return [evaluation_of(results[k * n:(k + 1) * n]) for k in range(len(policies))]
+
+
+def same_choices(policy: GainsPolicy, episode: EpisodeResult) -> bool:
+    """Would a deterministic, memoryless ``policy`` choose the recorded gains at every decision of ``episode``?
+
+    If it would, running it from the same start gives the same episode bit for bit (the simulation is
+    deterministic, and each decision fixes the trajectory up to the next decision).
+    """
+    return all(policy.choose(b.state, b.index) == b.gains for b in episode.bounds)
+
+
+def evaluate_deterministic(
+    policies: Sequence[GainsPolicy],
+    conditions: Sequence[InitialCondition],
+    config: EpisodeConfig | None = None,
+    workers: int = 1,
+    progress: str | None = None,
+) -> tuple[list[Evaluation], int]:
+    """:func:`evaluate_many` for deterministic, memoryless policies (a greedy schedule, fixed gains), that
+    reuses an episode instead of running it when a policy makes the same choices as one already run from
+    that start. Policies are taken in order; returns the evaluations and the number of episodes run."""
+    done: list[list[EpisodeResult]] = []
+    ran = 0
+    for policy in policies:
+        results: list[EpisodeResult | None] = []
+        for i in range(len(conditions)):
+            match = next((prev[i] for prev in done if same_choices(policy, prev[i])), None)
+            results.append(match)
+        todo = [i for i, r in enumerate(results) if r is None]
+        fresh = run_jobs([(i, conditions[i], policy) for i in todo], config, workers, progress)
+        ran += len(todo)
+        for i, r in zip(todo, fresh, strict=True):
+            results[i] = r
+        done.append(results)  # type: ignore[arg-type]
+    return [evaluation_of(r) for r in done], ran  # type: ignore[arg-type]

@@ -8,7 +8,8 @@ Per training seed:
 2. Experiment 1 (the report): kernels as in the report (N = 200, sigma^2 = 25, its normalising constant),
    its kernel-weighted rule, alpha(i) = 0.8 exp(-i) for passes i = 0..4, gamma = 0.9; the greedy policy's
    test ATR after every pass. Experiment 2: alpha = 0.01 for 50 passes, evaluated every
-   ``exp2_eval_every`` passes (an evaluation costs 30 episodes; the report's figure shows every pass).
+   ``exp2_eval_every`` passes (the report's figure shows every pass; an evaluation can cost 30 episodes,
+   although schedules that choose like an earlier one reuse its episodes exactly).
 3. An extension: fitted Q iteration to the fixed point of the report's rule with partition-normalised
    kernels (a stable averager, see :mod:`hopper_core.batch`), sigma^2 = ``fqi_sigma2``.
 4. Baselines: random gains per bound (the data-collecting policy); the best fixed gains CMA-ES finds on
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.batch import TRANSITION_FIELDS, Transitions, batch_pass, fitted_q_iteration, transitions_from_episodes
-from hopper_core.evaluation import Evaluation, evaluate_many, run_episodes
+from hopper_core.evaluation import Evaluation, evaluate_deterministic, evaluate_many, run_episodes
 from hopper_core.gains import HAND_TUNED
 from hopper_core.initial_conditions import SET_SPEED_SD, TRAIN_SEED, sample_initial_conditions, test_set
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, GreedyQPolicy, RandomGainsPolicy
@@ -69,7 +70,7 @@ class ReproduceConfig:
     exp1_alpha0: float = 0.8
     exp2_passes: int = 50
     exp2_alpha: float = 0.01
-    exp2_eval_every: int = 10
+    exp2_eval_every: int = 5
     fqi_iterations: int = 60
     fqi_sigma2: float = 1.0
     cma_conditions_per_candidate: int = 10
@@ -152,9 +153,6 @@ def run_seed(config: ReproduceConfig, seed: int, cache: Path | None, workers: in
     timings["data_s"] = time.perf_counter() - t0
     out["transitions"] = len(data)
 
-    def evaluate_policies(policies: list[GainsPolicy], label: str) -> list[Evaluation]:
-        return evaluate_many(policies, tests, workers=workers, progress=f"seed {seed}: {label}")
-
     # experiment 1: alpha(i) = 0.8 exp(-i), i = 0 .. passes-1
     t0 = time.perf_counter()
     q = RBFQFunction.fit(data.states, data.actions, config.n_kernels, config.sigma2, seed=seed, kernel_norm="report")
@@ -184,8 +182,11 @@ def run_seed(config: ReproduceConfig, seed: int, cache: Path | None, workers: in
 
     t0 = time.perf_counter()
     policies: list[GainsPolicy] = [GreedyQPolicy(s) for s in snapshots + exp2_snaps]
-    policies += [GreedyQPolicy(qf), data_policy(config, seed + 1000), FixedGainsPolicy(tuned.gains)]
-    evals = evaluate_policies(policies, "test set")
+    policies += [GreedyQPolicy(qf)]
+    # deterministic schedules that choose alike share episodes (exact: see evaluate_deterministic)
+    evals, out["test_episodes_run"] = evaluate_deterministic([*policies, FixedGainsPolicy(tuned.gains)], tests,
+                                                             workers=workers, progress=f"seed {seed}: test set")
+    evals[-1:-1] = evaluate_many([data_policy(config, seed + 1000)], tests, workers=workers)  # a fresh stream
     timings["evaluation_s"] = time.perf_counter() - t0
     n1, n2 = len(snapshots), len(exp2_snaps)
     out["exp1_curve"] = [_record(e) for e in evals[:n1]]
