@@ -100,10 +100,15 @@ def max_next_values(q: RBFQFunction, next_states: np.ndarray) -> np.ndarray:
 
 
 def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_step_discount: bool = False,
-                    algorithm: str = "q_learning") -> np.ndarray:
-    """r + discount * (max_a' Q(s', a') for Q-learning, or Q(s', a'_taken) for SARSA); r alone if terminal."""
+                    algorithm: str = "q_learning", next_kernels: NextStateKernels | None = None) -> np.ndarray:
+    """r + discount * (max_a' Q(s', a') for Q-learning, or Q(s', a'_taken) for SARSA); r alone if terminal.
+
+    ``next_kernels`` (from :meth:`NextStateKernels.of` on ``data.next_states``) saves recomputing them when
+    only the weights changed since.
+    """
     if algorithm == "q_learning":
-        nxt = max_next_values(q, data.next_states)
+        nxt_kernels = next_kernels if next_kernels is not None else NextStateKernels.of(q, data.next_states)
+        nxt = nxt_kernels.candidate_values(q, slice(None)).max(axis=1)
     elif algorithm == "sarsa":
         nxt = q.pair_features(data.next_states, data.next_actions) @ q.weights
     else:
@@ -178,9 +183,10 @@ def fitted_q_iteration(q: RBFQFunction, data: Transitions, iterations: int = 30,
     if fit not in FITS:
         raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
     features = q.pair_features(data.states, data.actions)
+    next_kernels = NextStateKernels.of(q, data.next_states) if algorithm == "q_learning" else None
     changes = []
     for _ in range(iterations):
-        targets = bellman_targets(q, data, gamma, per_step_discount, algorithm)
+        targets = bellman_targets(q, data, gamma, per_step_discount, algorithm, next_kernels)
         new = averaging_weights(features, targets) if fit == "average" else ridge_weights(features, targets, ridge)
         changes.append(float(np.max(np.abs(new - q.weights))))
         q.weights = new
