@@ -210,7 +210,7 @@ def test_checkpoint_round_trip_continues_the_same_learner(tmp_path):
 def test_a_corrupt_checkpoint_is_refused_with_a_clear_error(tmp_path):
     bad = tmp_path / "ck.npz"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(QFileError, match="ck.npz"):
+    with pytest.raises(QFileError, match=r"ck\.npz: not a readable"):
         OnlineLearner.resume(bad)
 
 

@@ -26,12 +26,32 @@ The fit is triggered *after* a decision's gains are chosen (:meth:`OnlineLearner
 first and fit while the bound runs; :meth:`OnlineLearner.choose` (the :class:`GainsPolicy` hook) does both,
 in the same order, so an in-process run and the graph learn the same thing.
 
-Defaults, measured in-process on the training conditions (numbers in :data:`MEASURED`): ``kernel_norm =
-"partition"`` with the report's kernel-weighted rule and alpha = 0.5. With partition kernels (sum_i k_i = 1)
-each Q_i moves by alpha k_i (target - Q_i), a contraction for alpha <= 1 whatever the data, and the
-bootstrap keeps the full gamma. The report's constant makes Q almost myopic (the bootstrap is ~0.6% of the
-target); "none" with the report's rule diverges (gamma sum_i k_i ~ 140); the semi-gradient rule's step is
-alpha |k|^2, ~alpha / N with partition kernels (barely moves), ~100 alpha with "none" (alpha <= 0.02).
+Defaults: SARSA, ``kernel_norm = "partition"``, the report's kernel-weighted rule, alpha = 10, step cap 1.
+With partition kernels (sum_i k_i = 1) Q(s, a) is a weighted average of the Q_i and each Q_i moves alpha k_i of
+its gap to the target: while every alpha k_i <= 1 that is a contraction (an averager) that bootstraps with the
+full gamma. k_i is about 1/N here (sigma^2 = 25 in 9 standardised dimensions: every kernel is wide; the largest
+k_i seen on warm-up data was 0.022), so alpha <= 1 barely moves Q; alpha = 10 gives per-kernel steps <= 0.22, and
+:func:`capped_alpha` keeps every step <= 1 whatever the data. Measured in-process, training conditions 0-199
+in order, seed 0, N = 200, warm-up 300 bounds (37 episodes); hand-tuned gains on the same episodes 150-199:
+462.4 (8% falls), on the test set ATR 467.2 (2 falls in 30):
+
+    kernel_norm, rule, alpha       max|Q_i|  mean|TD| first -> last 20 ep.  return 150-199 (falls)  greedy test ATR
+    partition, report's, 0.1-1     50-280    47-41 -> 45-35 (Q far below its level: greedy locks on one gain vector)
+                                                                           431.4 (16%) for all three
+    partition, report's, 5         501       30.5 -> 38.9                  457.1 (10%)              467.6 (2 falls)
+    partition, report's, 10        522       29.2 -> 26.1                  450.9 (10%)              467.8 (2 falls)
+    partition, report's, 20        528       32.2 -> 35.7                  448.1 (12%)              469.0 (2 falls)
+    partition, report's, 40        532       27.2 -> 37.8 (cap hit 5/1707) 443.6 (14%)              422.6 (6 falls)
+    report constant, report's, 0.5 2.1       48.8 -> 49.9 (Q stays ~0: myopic, policy = the most visited gains)
+                                                                           462.4 (8%)               467.2 (2 falls)
+    none, semi-gradient, 0.005     8.1       34.9 -> 31.2 (alpha |k|^2 ~ 0.6)  462.4 (8%)           467.3 (2 falls)
+    none, report's, 0.5            NaN: diverged (gamma sum_i k_i ~ 140) during the warm-up replay
+    partition, Q-learning, 10      518       29.2 -> 32.8                  445.2 (12%)              461.5 (2 falls)
+    partition, gamma^tau 0.998, 10 507       22.6 -> 30.7                  447.4 (12%)              418.1 (5 falls)
+
+Mean |TD| moves mostly with the number of falls in an episode block (a fall's terminal target is ~400 below Q).
+In short: the partition rule is stable for every alpha tried, and alpha 5-20 is where Q reaches its level and
+the greedy policy matches the hand-tuned gains; 200 episodes do not beat them (falls are set by the start).
 
 Nothing here imports ROS. The learner is sequential state: run its episodes one after another
 (``run_episode``, or ``evaluation.run_episodes`` with ``workers=1``), never in worker processes.
@@ -63,10 +83,6 @@ from hopper_core.qfunction import (
 ALGORITHMS = ("sarsa", "q_learning")
 SETTINGS_PREFIX = "online_"
 """Keys of the learner's state in :attr:`RBFQFunction.settings` (other keys, e.g. a batch run's, are kept)."""
-
-MEASURED = """\
-In-process, training conditions 0-199 (fixed), seed 0, SARSA, N = 200, sigma^2 = 25, warm-up 300 bounds:
-see the measurement table in the README of this milestone / the reply that chose them."""
 
 
 # --- the math, one function each ---
@@ -242,7 +258,7 @@ class EpisodeStats:
     bounds: int  # bounds that ended in the episode
     epsilon: float  # exploration rate in force in the episode (1.0 while warming up: all random)
     mean_abs_td_error: float  # mean |target - Q(s, a)| of this episode's online updates (NaN if none)
-    updates: int  # transitions learned from in this episode (the warm-up replay counts where it ran)
+    updates: int  # online updates in this episode (the warm-up replay counts in total_updates only)
     total_updates: int
     warming_up: bool
 
@@ -285,6 +301,11 @@ class OnlineLearner(GainsPolicy):
         self.last_index = -1  # the candidate chosen then
         self._pending: _Pending | None = None
         self._reset_episode_stats()
+
+    def __repr__(self) -> str:
+        c = self.config
+        start = "warming up" if self.q is None else f"{self.q.n_kernels} kernels ({self.q.kernel_norm})"
+        return f"OnlineLearner({c.algorithm}, alpha {c.alpha}, gamma {c.gamma}, {c.rule}, {start})"
 
     # -- state --
     @property
@@ -368,6 +389,10 @@ class OnlineLearner(GainsPolicy):
         self.decisions += 1
         return Gains.clipped(action)
 
+    def forget_open_bound(self) -> None:
+        """Drop the open bound unlearned (its outcome will not be seen, e.g. another policy ran meanwhile)."""
+        self._pending = None
+
     def fit_warmup(self) -> RBFQFunction:
         """Fit scaler and centres on the warm-up (state, gains) pairs, Q_i = 0, replay the warm-up once."""
         c = self.config
@@ -391,6 +416,7 @@ class OnlineLearner(GainsPolicy):
             self.warmup.append(t)
         else:
             self._td_errors.append(self._learn(self.q, t))
+            self._updates += 1
 
     def _learn(self, q: RBFQFunction, t: Transition) -> float:
         c = self.config
@@ -400,7 +426,6 @@ class OnlineLearner(GainsPolicy):
             raise FloatingPointError(f"the Q-function diverged (TD error {error!r}); lower alpha or change "
                                      f"rule/kernel_norm (now {c.rule}, {q.kernel_norm}, alpha {c.alpha})")
         self.total_updates += 1
-        self._updates += 1
         return error
 
     def _reset_episode_stats(self) -> None:

@@ -41,6 +41,8 @@ ODOM_TOPIC = "/hopper/odom"
 JOINT_COMMANDS_TOPIC = "/hopper/joint_commands"
 GAINS_TOPIC = "/hopper/gains"
 BOUND_TOPIC = "/hopper/bound"
+SCHEDULER_STATS_TOPIC = "/hopper/scheduler/stats"
+Q_VALUES_TOPIC = "/hopper/scheduler/q_values"
 RESET_SERVICE = f"/{SIM_NODE}/reset"
 PAUSE_SERVICE = f"/{SIM_NODE}/pause"
 
@@ -60,6 +62,12 @@ BOUND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=R
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/clock: RELIABLE publisher, which also serves the best-effort subscriptions of rclpy's time source."""
+SCHEDULER_STATS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/hopper/scheduler/stats: one per episode; kept for late subscribers (a plot started mid-run sees the last 100)."""
+Q_VALUES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+"""/hopper/scheduler/q_values: one per decision of a learning scheduler."""
 
 # --- layouts ---
 BOUND_FIELDS = (
@@ -231,3 +239,83 @@ class BoundMessage:
         _, v = read_labelled_vector(msg, BOUND_FIELDS, stamped=False)
         return cls(episode=int(v[0]), bound=int(v[1]), time_ns=int(v[2]), state=v[3:9].copy(), reward=float(v[9]),
                    steps=int(v[10]), gains=Gains.from_array(v[11:14]), fallen=bool(v[14]), done=bool(v[15]))
+
+
+# --- learning statistics ---
+SCHEDULER_STATS_FIELDS = (
+    "episode", "episodes_seen", "return", "fallen", "bounds", "epsilon", "mean_abs_td_error", "bounds_learned",
+    "total_bounds_learned", "warming_up",
+)
+"""/hopper/scheduler/stats, unstamped, one message per episode of a learning scheduler.
+
+``episode`` is the simulation's episode index (from /hopper/bound); ``episodes_seen`` the learner's own count,
+which continues across a restart from a checkpoint. ``return`` is the episode's total reward, ``fallen`` 1 if it
+ended in a fall, ``bounds`` the bounds that ended in it, ``epsilon`` the exploration rate in force (1 while
+warming up), ``mean_abs_td_error`` the mean |target - Q(s, a)| of its ``bounds_learned`` updates (0 when there
+were none), ``total_bounds_learned`` all updates so far (the warm-up replay included), ``warming_up`` 1 while
+the gains are still the random warm-up ones.
+"""
+
+
+@dataclass(frozen=True)
+class SchedulerStatsMessage:
+    """The content of one /hopper/scheduler/stats message (see :data:`SCHEDULER_STATS_FIELDS`)."""
+
+    episode: int
+    episodes_seen: int
+    total_reward: float
+    fallen: bool
+    bounds: int
+    epsilon: float
+    mean_abs_td_error: float
+    bounds_learned: int
+    total_bounds_learned: int
+    warming_up: bool
+
+    def to_msg(self) -> Float64MultiArray:
+        values = [self.episode, self.episodes_seen, self.total_reward, float(self.fallen), self.bounds, self.epsilon,
+                  self.mean_abs_td_error if math.isfinite(self.mean_abs_td_error) else 0.0, self.bounds_learned,
+                  self.total_bounds_learned, float(self.warming_up)]
+        return labelled_vector(SCHEDULER_STATS_FIELDS, values)
+
+    @classmethod
+    def from_msg(cls, msg: Float64MultiArray) -> SchedulerStatsMessage:
+        _, v = read_labelled_vector(msg, SCHEDULER_STATS_FIELDS, stamped=False)
+        return cls(episode=int(v[0]), episodes_seen=int(v[1]), total_reward=float(v[2]), fallen=bool(v[3]),
+                   bounds=int(v[4]), epsilon=float(v[5]), mean_abs_td_error=float(v[6]), bounds_learned=int(v[7]),
+                   total_bounds_learned=int(v[8]), warming_up=bool(v[9]))
+
+
+Q_VALUES_COLUMNS = ("k_foot", "kp_att", "kd_att", "q", "chosen")
+"""/hopper/scheduler/q_values: a stamped (C, 5) table, one row per candidate gain vector.
+
+``layout.dim[0]`` = ``candidate`` (size C, stride 5 C), ``layout.dim[1]`` = the column names joined by spaces
+(size 5, stride 5); ``data_offset = 1`` and ``data[0]`` = the decision's ``time_ns`` (as on /hopper/bound).
+Columns: the candidate's gains, Q(s, a) in the decision state (before this decision's update), and 1 for the
+candidate chosen (greedy or exploring), else 0.
+"""
+
+
+def q_values_to_msg(candidates: np.ndarray, values: np.ndarray, chosen: int, stamp_ns: int) -> Float64MultiArray:
+    """The Q-values of every candidate at one decision (see :data:`Q_VALUES_COLUMNS`)."""
+    c = len(candidates)
+    table = np.column_stack([candidates, values, np.arange(c) == chosen]).astype(float)
+    msg = Float64MultiArray()
+    width = len(Q_VALUES_COLUMNS)
+    msg.layout.dim = [MultiArrayDimension(label="candidate", size=c, stride=c * width),
+                      MultiArrayDimension(label=" ".join(Q_VALUES_COLUMNS), size=width, stride=width)]
+    msg.layout.data_offset = 1
+    msg.data = [float(stamp_ns), *table.ravel().tolist()]
+    return msg
+
+
+def msg_to_q_values(msg: Float64MultiArray) -> tuple[int, np.ndarray]:
+    """The stamp and the (C, 5) table of a /hopper/scheduler/q_values message; raises :class:`LayoutError`."""
+    dims = msg.layout.dim
+    width = len(Q_VALUES_COLUMNS)
+    if len(dims) != 2 or dims[0].label != "candidate" or dims[1].label != " ".join(Q_VALUES_COLUMNS):
+        raise LayoutError(f"expected dims [candidate, {' '.join(Q_VALUES_COLUMNS)}], got {[d.label for d in dims]}")
+    data = np.asarray(msg.data, dtype=float)
+    if msg.layout.data_offset != 1 or len(data) != 1 + dims[0].size * width or not np.all(np.isfinite(data)):
+        raise LayoutError(f"expected a stamp and {dims[0].size} x {width} finite values, got {len(data)} values")
+    return int(data[0]), data[1:].reshape(dims[0].size, width)

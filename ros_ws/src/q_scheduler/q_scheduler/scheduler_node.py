@@ -1,49 +1,192 @@
 """q_scheduler_node: answers every /hopper/bound decision with gains on /hopper/gains.
 
 It asks a hopper_core gain policy for the gains of each bound and publishes them tagged with the bound's
-start time (so they are in force from exactly that tick). Until the learning milestone the policy is
-fixed (the hand-tuned gains, or the ``k_foot``/``kp_att``/``kd_att`` parameters) or random per bound.
+start time (so they are in force from exactly that tick). Policies: ``fixed`` (the hand-tuned gains, or the
+``k_foot``/``kp_att``/``kd_att`` parameters), ``random`` per bound, or ``learning``: online epsilon-greedy
+SARSA / Q-learning (:mod:`hopper_core.online`), one step per bound, learning from the reward of every bound the
+simulation reports, with per-episode statistics on /hopper/scheduler/stats.
+
+Learning starts, in this order of preference: from ``checkpoint_path`` if that file exists (the same Q_i,
+counters and random generator); from ``initial_q_file`` (e.g. a batch-trained Q-function); else from a warm-up
+of ``warmup_bounds`` random bounds around the hand-tuned gains. A checkpoint that cannot be read is logged as
+one error and **renamed aside** (``<path>.corrupt-<time>``) before anything else happens, so later checkpoints
+can be written to the configured path without destroying the bad file, which is kept for inspection.
+
+Checkpoints (atomic: a temporary file, then a rename) are written every ``checkpoint_every_bounds`` decisions
+and when the node stops (its ``close()`` runs before :func:`run_node` exits, also after Ctrl-C). Heavy work (the
+K-means fit at the end of warm-up, checkpoint writes) runs after the decision's gains are published, while the
+simulation runs the bound, so the lockstep simulation does not wait for it at that decision.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.online import ALGORITHMS, EpisodeStats, LearnerConfig, OnlineLearner, q_digest
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
+from hopper_core.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
 
+D = LearnerConfig()
 PARAMS = [
-    ParamSpec("policy", "fixed", "gain policy: fixed gains or random gains per bound", choices=("fixed", "random")),
+    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, or online learning",
+              choices=("fixed", "random", "learning")),
     ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
     ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
     ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
-    ParamSpec("seed", 0, "random policy: seed (episode e draws from (seed, e))", 0, 2**31 - 1),
+    ParamSpec("seed", 0, "random policy: seed (episode e draws from (seed, e)); learning: seed of the learner's "
+              "generator (warm-up noise, exploration, ties, K-means)", 0, 2**31 - 1),
+    ParamSpec("algorithm", D.algorithm, "learning: sarsa (on-policy) or q_learning (off-policy)",
+              choices=ALGORITHMS),
+    ParamSpec("epsilon", D.epsilon, "learning: exploration rate of the first learning episode", 0.0, 1.0),
+    ParamSpec("epsilon_decay", D.epsilon_decay, "learning: epsilon is multiplied by this every episode", 0.0, 1.0),
+    ParamSpec("epsilon_min", D.epsilon_min, "learning: floor of epsilon", 0.0, 1.0),
+    ParamSpec("alpha", D.alpha, "learning: step size; each Q_i moves alpha * k_i of its gap", 0.0, 1000.0),
+    ParamSpec("step_cap", D.step_cap, "learning: largest effective step alpha * max k_i (alpha |k|^2 for "
+              "semi_gradient); 0 = no cap", 0.0, 10.0),
+    ParamSpec("gamma", D.gamma, "learning: discount per decision (or per 10 ms step with per_step_discount)",
+              0.0, 1.0),
+    ParamSpec("per_step_discount", D.per_step_discount, "learning: discount gamma^steps instead of gamma per bound"),
+    ParamSpec("rule", D.rule, "learning: update rule", choices=UPDATE_RULES),
+    ParamSpec("kernel_norm", D.kernel_norm, "learning, fit after warm-up: kernel scaling", choices=KERNEL_NORMS,
+              read_only=True),
+    ParamSpec("n_kernels", D.n_kernels, "learning, fit after warm-up: number of RBF kernels", 1, 100_000,
+              read_only=True),
+    ParamSpec("sigma2", D.sigma2, "learning, fit after warm-up: kernel variance (standardised units)", 1e-6, 1e6,
+              read_only=True),
+    ParamSpec("warmup_bounds", D.warmup_bounds, "learning from scratch: random bounds before the fit "
+              "(>= n_kernels)", 1, 1_000_000_000, read_only=True),
+    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz), resumed at start if it "
+              "exists; empty = no checkpoints", read_only=True),
+    ParamSpec("checkpoint_every_bounds", 500, "learning: write the checkpoint every this many decisions "
+              "(0 = only when the node stops)", 0, 1_000_000_000),
+    ParamSpec("initial_q_file", "", "learning: start from this Q-function file (.npz) when there is no "
+              "checkpoint; empty = warm up from scratch", read_only=True),
 ]
+
+LIVE_LEARNING = ("algorithm", "epsilon", "epsilon_decay", "epsilon_min", "alpha", "step_cap", "gamma",
+                 "per_step_discount", "rule")
+"""Learning parameters a running learner takes on at once (the others shape the Q-function, read at start)."""
+
+
+def learner_config(v: dict[str, Any]) -> LearnerConfig:
+    """The learner's configuration from the node's parameter values (raises ValueError if inconsistent)."""
+    return LearnerConfig(algorithm=v["algorithm"], alpha=v["alpha"], step_cap=v["step_cap"], gamma=v["gamma"],
+                         per_step_discount=v["per_step_discount"], rule=v["rule"], kernel_norm=v["kernel_norm"],
+                         n_kernels=v["n_kernels"], sigma2=v["sigma2"], epsilon=v["epsilon"],
+                         epsilon_decay=v["epsilon_decay"], epsilon_min=v["epsilon_min"],
+                         warmup_bounds=v["warmup_bounds"], seed=v["seed"])
+
+
+def _check(v: dict[str, Any]) -> str | None:
+    try:
+        learner_config(v)
+    except ValueError as exc:
+        return f"{hi.SCHEDULER_NODE}: {exc}"
+    return None
+
+
+def move_aside(path: Path) -> Path:
+    """Rename an unusable file to ``<path>.corrupt-<local time>`` (never over an existing file)."""
+    stem = f"{path}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}"
+    aside, n = Path(stem), 1
+    while aside.exists():
+        aside, n = Path(f"{stem}-{n}"), n + 1
+    path.rename(aside)
+    return aside
 
 
 class SchedulerNode(Node):
     def __init__(self) -> None:
         super().__init__(hi.SCHEDULER_NODE)
         prefer_sim_time(self)
-        self.values = declare_parameters(self, PARAMS)
-        self.add_post_set_parameters_callback(lambda _params: self._make_policy())
+        self.values = declare_parameters(self, PARAMS, _check)
         self.log = RateLimitedLog(self.get_logger())
+        self.learner: OnlineLearner | None = None
+        self._since_checkpoint = 0
+        self._published_stats = 0
         self._make_policy()
+        self.add_post_set_parameters_callback(lambda _params: self._on_parameters_set())
         self._episode: int | None = None
         self.gains_pub = self.create_publisher(Float64MultiArray, hi.GAINS_TOPIC, hi.GAINS_QOS)
+        self.stats_pub = self.create_publisher(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC, hi.SCHEDULER_STATS_QOS)
+        self.q_values_pub = self.create_publisher(Float64MultiArray, hi.Q_VALUES_TOPIC, hi.Q_VALUES_QOS)
         self.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, self._on_bound, hi.BOUND_QOS)
         self.get_logger().info(f"ready; policy {self.policy}; waiting for /hopper/bound")
 
+    # --- policies ---
     def _make_policy(self) -> None:
         v = self.values
-        if v["policy"] == "random":
-            self.policy: GainsPolicy = RandomGainsPolicy(seed=v["seed"])
+        if v["policy"] == "learning":
+            if self.learner is None:
+                self.learner = self._make_learner()
+            else:  # a running learner keeps its Q_i and counters; only the live settings change
+                live = {name: v[name] for name in LIVE_LEARNING}
+                self.learner.config = dataclasses.replace(self.learner.config, **live)
+                if self.policy is not self.learner:  # back from another policy: its bounds were not seen
+                    self.learner.forget_open_bound()
+            self.policy: GainsPolicy = self.learner
+        elif v["policy"] == "random":
+            self.policy = RandomGainsPolicy(seed=v["seed"])
         else:
             self.policy = FixedGainsPolicy(Gains(v["k_foot"], v["kp_att"], v["kd_att"]))
 
+    def _on_parameters_set(self) -> None:
+        previous = self.policy
+        try:
+            self._make_policy()
+        except ValueError as exc:  # e.g. policy:=learning with an unreadable initial_q_file
+            self.policy = previous
+            self.get_logger().error(f"cannot switch to the learning policy: {exc}; keeping {previous}")
+
+    @property
+    def checkpoint_path(self) -> Path | None:
+        return Path(self.values["checkpoint_path"]).expanduser() if self.values["checkpoint_path"] else None
+
+    def _make_learner(self) -> OnlineLearner:
+        """Resume the checkpoint, else start from initial_q_file, else warm up (see the module docstring)."""
+        config, logger = learner_config(self.values), self.get_logger()
+        path = self.checkpoint_path
+        if path is not None and path.exists():
+            try:
+                learner = OnlineLearner.resume(path, config)
+            except QFileError as exc:
+                aside = move_aside(path)
+                logger.error(f"checkpoint unusable: {exc}; moved it to {aside} and starting without it")
+            else:
+                logger.info(f"resumed from checkpoint {path}: {self._describe(learner)}")
+                return learner
+        if self.values["initial_q_file"]:
+            q = RBFQFunction.load(Path(self.values["initial_q_file"]).expanduser())  # QFileError: refuse to start
+            learner = OnlineLearner(config, q)
+            logger.info(f"learning from {self.values['initial_q_file']}: {self._describe(learner)}")
+            return learner
+        logger.info(f"learning from scratch: {config.warmup_bounds} warm-up bounds with random gains around "
+                    f"{HAND_TUNED}, then {config.n_kernels} kernels ({config.kernel_norm}, sigma2 {config.sigma2}); "
+                    f"{config.algorithm}, alpha {config.alpha}, gamma {config.gamma}, rule {config.rule}")
+        import sklearn.cluster  # noqa: F401  # imported now (about 1 s), not during the fit at the end of warm-up
+
+        return OnlineLearner(config)
+
+    @staticmethod
+    def _describe(learner: OnlineLearner) -> str:
+        q, c = learner.q, learner.config
+        assert q is not None
+        return (f"{q.n_kernels} kernels ({q.kernel_norm}), {len(q.candidates)} candidate gains, Q_i digest "
+                f"{q_digest(q)}, episodes_seen {learner.episodes_seen}, updates {learner.total_updates}, "
+                f"epsilon {learner.epsilon:.4f}; {c.algorithm}, alpha {c.alpha}, gamma {c.gamma}, rule {c.rule}")
+
+    # --- messages ---
     def _on_bound(self, msg: Float64MultiArray) -> None:
         try:
             bound = hi.BoundMessage.from_msg(msg)
@@ -53,10 +196,84 @@ class SchedulerNode(Node):
         if bound.episode != self._episode:
             self._episode = bound.episode
             self.policy.begin_episode(bound.episode)
+        if self.policy is self.learner and self.learner is not None:
+            self._learn(self.learner, bound)
+            return
         if bound.done:
             return
         gains = self.policy.choose(bound.state, bound.bound)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
+
+    def _learn(self, learner: OnlineLearner, bound: hi.BoundMessage) -> None:
+        """One message for the learner: what the closed bound earned, then (at a decision) the next gains."""
+        closed = bound.gains.as_array()
+        if bound.done:
+            learner.observe_bound(bound.reward, bound.steps, closed, bound.fallen, complete=False)
+        else:
+            if bound.bound > 0:
+                learner.observe_bound(bound.reward, bound.steps, closed, fallen=False, complete=True)
+            gains = learner.decide(bound.state, bound.bound)
+            self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
+            # the rest runs while the simulation plays the bound
+            if learner.last_values is not None and learner.q is not None:
+                self.q_values_pub.publish(hi.q_values_to_msg(learner.q.candidates, learner.last_values,
+                                                             learner.last_index, bound.time_ns))
+            if learner.fit_due:
+                start = time.perf_counter()
+                q = learner.fit_warmup()
+                self.get_logger().info(
+                    f"warm-up over: fitted {q.n_kernels} kernels and {len(q.candidates)} candidate gains, replayed "
+                    f"the warm-up once (mean |TD error| {learner.replay_mean_abs_td_error:.2f}) in "
+                    f"{time.perf_counter() - start:.2f} s; acting epsilon-greedily from the next bound")
+            self._since_checkpoint += 1
+            every = self.values["checkpoint_every_bounds"]
+            if every and self._since_checkpoint >= every:
+                self._checkpoint()
+        self._publish_stats(learner)
+
+    def _publish_stats(self, learner: OnlineLearner) -> None:
+        for stats in learner.history[self._published_stats:]:
+            self.stats_pub.publish(_stats_message(stats).to_msg())
+            td = f"mean |TD error| {stats.mean_abs_td_error:.2f} over {stats.updates} updates" if stats.updates \
+                else "no updates"
+            self.get_logger().info(
+                f"episode {stats.episode}: return {stats.total_reward:.2f}{' (fell)' if stats.fallen else ''}, "
+                f"{stats.bounds} bounds, epsilon {stats.epsilon:.3f}, {td}, {stats.total_updates} in all"
+                + (" (warming up)" if stats.warming_up else ""))
+        self._published_stats = len(learner.history)
+
+    def _checkpoint(self) -> Path | None:
+        """Write the checkpoint if there is a path and a Q-function; a failure is logged, not fatal."""
+        self._since_checkpoint = 0
+        path = self.checkpoint_path
+        if path is None or self.learner is None:
+            return None
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return self.learner.save_checkpoint(path)
+        except OSError as exc:
+            self.log.warn("checkpoint", f"could not write the checkpoint {path}: {exc}")
+            return None
+
+    def close(self) -> None:
+        """Save the learner on the way out (run_node calls this before it exits, Ctrl-C included)."""
+        if self.learner is None or self.checkpoint_path is None:
+            return
+        written = self._checkpoint()
+        text = (f"saved checkpoint {written} (episodes_seen {self.learner.episodes_seen}, updates "
+                f"{self.learner.total_updates}, Q_i digest {q_digest(self.learner.q)})" if written and self.learner.q
+                else "still warming up: no checkpoint written")
+        if rclpy.ok():
+            self.get_logger().info(text)
+        else:  # after Ctrl-C rclpy's logging is already finalised
+            print(f"[INFO] [{hi.SCHEDULER_NODE}]: {text}", file=sys.stderr, flush=True)
+
+
+def _stats_message(s: EpisodeStats) -> hi.SchedulerStatsMessage:
+    return hi.SchedulerStatsMessage(
+        episode=s.episode, episodes_seen=s.episodes_seen, total_reward=s.total_reward, fallen=s.fallen,
+        bounds=s.bounds, epsilon=s.epsilon, mean_abs_td_error=s.mean_abs_td_error, bounds_learned=s.updates,
+        total_bounds_learned=s.total_updates, warming_up=s.warming_up)
 
 
 def main(args: list[str] | None = None) -> int:

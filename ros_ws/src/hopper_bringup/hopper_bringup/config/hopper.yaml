@@ -32,8 +32,25 @@ raibert_controller:
 q_scheduler:
   ros__parameters:
     use_sim_time: true
-    policy: fixed             # fixed | random
-    k_foot: 0.08
+    policy: fixed             # fixed | random | learning
+    k_foot: 0.08              # fixed policy
     kp_att: 30.0
     kd_att: 0.1
-    seed: 0
+    seed: 0                   # random policy; learning: the learner's generator
+    # learning (online epsilon-greedy SARSA / Q-learning, one step per bound; hopper_core/online.py says why)
+    algorithm: sarsa          # sarsa | q_learning
+    epsilon: 0.2              # exploration rate of the first learning episode
+    epsilon_decay: 0.99       # per episode
+    epsilon_min: 0.02
+    alpha: 10.0               # step size: each Q_i moves alpha * k_i of its gap (k_i ~ 1/N with partition)
+    step_cap: 1.0             # largest alpha * max k_i (keeps the report's rule a contraction); 0 = no cap
+    gamma: 0.9                # per decision (the report)
+    per_step_discount: false  # true: gamma^steps per bound (then gamma near 0.998)
+    rule: kernel_weighted     # kernel_weighted (the report's) | semi_gradient
+    kernel_norm: partition    # report | none | partition (for the fit after warm-up)
+    n_kernels: 200
+    sigma2: 25.0
+    warmup_bounds: 300        # random bounds around the hand-tuned gains before the fit (>= n_kernels)
+    checkpoint_path: ""       # e.g. /var/lib/hopper/online_q.npz; resumed at start if it exists
+    checkpoint_every_bounds: 500
+    initial_q_file: ""        # start from this Q-function (.npz) when there is no checkpoint

@@ -1,0 +1,162 @@
+"""The learning scheduler in the live three-process graph: it schedules, learns, checkpoints, and resumes."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import signal
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool
+
+from hopper_core.online import q_digest
+from hopper_core.qfunction import RBFQFunction
+from hopper_ros import interfaces as hi
+
+from .graph_harness import Observer, running_graph, wait_for
+
+pytestmark = pytest.mark.integration
+
+
+class NodeOutput:
+    """A node process started by the test, its output lines collected by a thread."""
+
+    def __init__(self, command: list[str], env: dict[str, str]) -> None:
+        self.lines: list[str] = []
+        self.process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def find(self, pattern: str) -> re.Match | None:
+        return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
+
+    def stop(self) -> int:
+        for sig, wait in ((signal.SIGINT, 10.0), (signal.SIGKILL, 5.0)):
+            if self.process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.process.pid, sig)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.process.wait(timeout=wait)
+        return self.process.returncode
+
+
+def set_paused(observer: Observer, paused: bool) -> None:
+    """Pause or resume the simulation between ticks (idempotent: repeated until an answer arrives)."""
+    client = observer.node.create_client(SetBool, hi.PAUSE_SERVICE)
+    observer.wait_for(client.service_is_ready, 30, hi.PAUSE_SERVICE)
+    for _ in range(10):
+        future = client.call_async(SetBool.Request(data=paused))
+        with contextlib.suppress(AssertionError):
+            observer.wait_for(future.done, 3, f"{hi.PAUSE_SERVICE} to answer")
+            return
+    raise AssertionError(f"{hi.PAUSE_SERVICE} never answered")
+
+
+def test_learning_scheduler_learns_checkpoints_and_resumes_the_same_q(tmp_path):
+    checkpoint = tmp_path / "online_q.npz"
+    overrides = {
+        "hopper_sim": {"conditions": "train", "episodes": 0},
+        "q_scheduler": {"policy": "learning", "n_kernels": 10, "warmup_bounds": 20, "epsilon": 0.5, "seed": 4,
+                        "checkpoint_path": str(checkpoint), "checkpoint_every_bounds": 5},
+    }
+    bounds: list[hi.BoundMessage] = []
+    stats: list[hi.SchedulerStatsMessage] = []
+    q_values: list[tuple[int, np.ndarray]] = []
+    restarted: NodeOutput | None = None
+    with running_graph(overrides) as (graph, observer, _config):
+        node = observer.node
+        node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                 lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        node.create_subscription(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC,
+                                 lambda m: stats.append(hi.SchedulerStatsMessage.from_msg(m)), hi.SCHEDULER_STATS_QOS)
+        node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC, lambda m: q_values.append(hi.msg_to_q_values(m)),
+                                 hi.Q_VALUES_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: sum(not s.warming_up for s in stats) >= 2 and checkpoint.exists(), 60,
+                          "two learning episodes and a checkpoint")
+        assert any("warm-up over: fitted 10 kernels" in line for line in graph.output)
+        assert stats[0].warming_up and stats[0].epsilon == 1.0 and stats[0].bounds_learned == 0
+        learned = [s for s in stats if not s.warming_up]
+        assert all(s.bounds_learned > 0 and np.isfinite(s.mean_abs_td_error) for s in learned)
+        assert [s.episode for s in stats] == list(range(len(stats)))
+        for s in stats:  # the stats agree with what the simulation reported
+            ended = next(b for b in bounds if b.done and b.episode == s.episode)
+            assert s.fallen == ended.fallen
+            assert s.total_reward == pytest.approx(sum(b.reward for b in bounds if b.episode == s.episode))
+        learning_from = next(s.episode for s in learned)
+        used = {tuple(b.gains.as_array()) for b in bounds if b.episode > learning_from and (b.bound > 0 or b.done)}
+        assert len(used) > 1  # the gains change from bound to bound while learning
+        # the Q-values of the candidates at each decision; the chosen row holds the gains then in force
+        index = {id(b): i for i, b in enumerate(bounds)}
+        decisions = [b for b in bounds if not b.done]
+        offset = next(k for k in range(len(decisions)) if all(
+            decisions[k + i].time_ns == stamp for i, (stamp, _) in enumerate(q_values[:len(decisions) - k])))
+        checked = 0
+        for decision, (_stamp, table) in zip(decisions[offset:], q_values, strict=False):
+            assert table.shape == (11, 5) and table[:, 4].sum() == 1 and np.all(np.isfinite(table[:, 3]))
+            after = index[id(decision)] + 1
+            if after < len(bounds) and bounds[after].episode == decision.episode:
+                assert tuple(table[table[:, 4] == 1][0, :3]) == tuple(bounds[after].gains.as_array())
+                checked += 1
+        assert checked >= 5
+
+        # stop the scheduler with the simulation paused, check what it saved, start a new one on the same file
+        set_paused(observer, True)
+        scheduler = next(p for p in graph.launcher.procs if p.name == hi.SCHEDULER_NODE)
+        os.killpg(scheduler.process.pid, signal.SIGINT)
+        assert scheduler.process.wait(timeout=20) == 0
+        wait_for(lambda: any("saved checkpoint" in line for line in scheduler.tail), 10, "the shutdown checkpoint")
+        saved = RBFQFunction.load(checkpoint)
+        saved_updates = int(float(saved.settings["online_total_updates"]))
+        saved_seen = int(float(saved.settings["online_episodes_seen"]))
+        assert saved_updates >= learned[-1].total_bounds_learned
+        restarted = NodeOutput(scheduler.command, graph.launcher.env)
+        try:
+            wait_for(lambda: restarted.find(r"resumed from checkpoint") is not None, 30, "the scheduler to resume")
+            resumed = restarted.find(r"Q_i digest (\w+), episodes_seen (\d+), updates (\d+)")
+            assert resumed is not None, restarted.lines
+            assert resumed.groups() == (q_digest(saved), str(saved_seen), str(saved_updates))
+            wait_for(lambda: restarted.find(r"ready; policy") is not None, 30, "the new scheduler to be ready")
+            before = len(stats)
+            set_paused(observer, False)
+            observer.wait_for(lambda: len(stats) >= before + 2, 60, "two episodes with the resumed scheduler")
+            first = stats[before]
+            assert first.episodes_seen == saved_seen + 1  # the learner's own count goes on
+            assert first.total_bounds_learned >= saved_updates and not first.warming_up
+        finally:
+            code = restarted.stop()
+        assert code == 0 and restarted.find("saved checkpoint") is not None
+    final = RBFQFunction.load(checkpoint)
+    assert int(float(final.settings["online_total_updates"])) > saved_updates
+    assert np.array_equal(final.centres, saved.centres)  # the same Q-function, learned further
+    assert not np.array_equal(final.weights, saved.weights)
+
+
+def test_a_corrupt_checkpoint_is_moved_aside_and_learning_starts_over(tmp_path):
+    checkpoint = tmp_path / "online_q.npz"
+    checkpoint.write_bytes(b"garbage, not an npz")
+    overrides = {
+        "hopper_sim": {"conditions": "train", "episodes": 2},
+        "q_scheduler": {"policy": "learning", "n_kernels": 10, "warmup_bounds": 10,
+                        "checkpoint_path": str(checkpoint), "checkpoint_every_bounds": 3},
+    }
+    with running_graph(overrides) as (graph, observer, _config):
+        observer.start_sim()
+        observer.wait_for(lambda: any("episode 1: total reward" in line for line in graph.output), 60,
+                          "two episodes")
+        observer.wait_for(checkpoint.exists, 30, "a fresh checkpoint")
+    errors = [line for line in graph.output if "checkpoint unusable" in line]
+    assert len(errors) == 1 and "not a readable .npz file" in errors[0]
+    aside = list(tmp_path.glob("online_q.npz.corrupt-*"))
+    assert len(aside) == 1 and aside[0].read_bytes() == b"garbage, not an npz"  # kept, not overwritten
+    assert RBFQFunction.load(checkpoint).n_kernels == 10
