@@ -171,7 +171,8 @@ def evaluate_deterministic(
     for policy in policies:
         results: list[EpisodeResult | None] = []
         for i in range(len(conditions)):
-            match = next((prev[i] for prev in done if same_choices(policy, prev[i])), None)
+            # newest first: a schedule that is still learning most often chooses like the one just before it
+            match = next((prev[i] for prev in reversed(done) if same_choices(policy, prev[i])), None)
             results.append(match)
         todo = [i for i, r in enumerate(results) if r is None]
         fresh = run_jobs([(i, conditions[i], policy) for i in todo], config, workers, progress)

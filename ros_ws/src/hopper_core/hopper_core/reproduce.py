@@ -7,9 +7,9 @@ Per training seed:
    under a key of every setting that shapes the data and the source of the simulation code.
 2. Experiment 1 (the report): kernels as in the report (N = 200, sigma^2 = 25, its normalising constant),
    its kernel-weighted rule, alpha(i) = 0.8 exp(-i) for passes i = 0..4, gamma = 0.9; the greedy policy's
-   test ATR after every pass. Experiment 2: alpha = 0.01 for 50 passes, evaluated every
-   ``exp2_eval_every`` passes (the report's figure shows every pass; an evaluation can cost 30 episodes,
-   although schedules that choose like an earlier one reuse its episodes exactly).
+   test ATR after every pass. Experiment 2: alpha = 0.01 for 50 passes, evaluated after every pass as
+   well (schedules that choose like an earlier one reuse its episodes exactly, so this is cheap while the
+   greedy choices do not change; ``exp2_eval_every`` thins it out if they do).
 3. An extension: fitted Q iteration to the fixed point of the report's rule with partition-normalised
    kernels (a stable averager, see :mod:`hopper_core.batch`), sigma^2 = ``fqi_sigma2``.
 4. Baselines: random gains per bound (the data-collecting policy); the best fixed gains CMA-ES finds on
@@ -70,7 +70,7 @@ class ReproduceConfig:
     exp1_alpha0: float = 0.8
     exp2_passes: int = 50
     exp2_alpha: float = 0.01
-    exp2_eval_every: int = 5
+    exp2_eval_every: int = 1
     fqi_iterations: int = 60
     fqi_sigma2: float = 1.0
     cma_conditions_per_candidate: int = 10
