@@ -389,10 +389,6 @@ class OnlineLearner(GainsPolicy):
         self.decisions += 1
         return Gains.clipped(action)
 
-    def forget_open_bound(self) -> None:
-        """Drop the open bound unlearned (its outcome will not be seen, e.g. another policy ran meanwhile)."""
-        self._pending = None
-
     def fit_warmup(self) -> RBFQFunction:
         """Fit scaler and centres on the warm-up (state, gains) pairs, Q_i = 0, replay the warm-up once."""
         c = self.config

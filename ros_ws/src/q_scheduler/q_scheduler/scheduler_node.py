@@ -113,11 +113,11 @@ class SchedulerNode(Node):
         self.values = declare_parameters(self, PARAMS, _check)
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
+        self._episode: int | None = None
         self._since_checkpoint = 0
         self._published_stats = 0
         self._make_policy()
         self.add_post_set_parameters_callback(lambda _params: self._on_parameters_set())
-        self._episode: int | None = None
         self.gains_pub = self.create_publisher(Float64MultiArray, hi.GAINS_TOPIC, hi.GAINS_QOS)
         self.stats_pub = self.create_publisher(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC, hi.SCHEDULER_STATS_QOS)
         self.q_values_pub = self.create_publisher(Float64MultiArray, hi.Q_VALUES_TOPIC, hi.Q_VALUES_QOS)
@@ -133,8 +133,10 @@ class SchedulerNode(Node):
             else:  # a running learner keeps its Q_i and counters; only the live settings change
                 live = {name: v[name] for name in LIVE_LEARNING}
                 self.learner.config = dataclasses.replace(self.learner.config, **live)
-                if self.policy is not self.learner:  # back from another policy: its bounds were not seen
-                    self.learner.forget_open_bound()
+                if self.policy is not self.learner and self._episode is not None:
+                    # back from another policy, whose bounds the learner did not see: the rest of this episode
+                    # counts as an episode of its own, and the open bound is dropped unlearned
+                    self.learner.begin_episode(self._episode)
             self.policy: GainsPolicy = self.learner
         elif v["policy"] == "random":
             self.policy = RandomGainsPolicy(seed=v["seed"])
