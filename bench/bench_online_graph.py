@@ -39,8 +39,8 @@ from hopper_core.episode import EpisodeConfig, run_episode
 from hopper_core.evaluation import evaluate
 from hopper_core.gains import HAND_TUNED
 from hopper_core.initial_conditions import test_set, training_set
-from hopper_core.online import GreedyPolicy, LearnerConfig, OnlineLearner
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.online import LearnerConfig, OnlineLearner
+from hopper_core.policy import FixedGainsPolicy, GreedyQPolicy
 from hopper_core.qfunction import RBFQFunction
 from hopper_core.sim import HopperSim
 from hopper_ros import interfaces as hi
@@ -199,7 +199,7 @@ def main() -> int:
     hand_eval = evaluate(FixedGainsPolicy(HAND_TUNED), training_set(n))
     hand, hand_fallen = hand_eval.totals, hand_eval.fallen
     print("greedy policy of the final Q-function and the hand-tuned gains on the test set ...", flush=True)
-    greedy_test = evaluate(GreedyPolicy(final_q), test_set())
+    greedy_test = evaluate(GreedyQPolicy(final_q), test_set())
     hand_test = evaluate(FixedGainsPolicy(HAND_TUNED), test_set())
     replica_diff = None
     if not args.no_replica:

@@ -478,19 +478,3 @@ class OnlineLearner(GainsPolicy):
         except (ValueError, TypeError, KeyError) as exc:
             raise QFileError(f"{path}: bad learner state in the settings ({exc})") from None
         return learner
-
-
-class GreedyPolicy(GainsPolicy):
-    """Act greedily on a Q-function, learning nothing (to evaluate what an online run has learned)."""
-
-    def __init__(self, q: RBFQFunction, seed: int = 0) -> None:
-        self.q, self.seed = q, seed
-        self._rng = np.random.default_rng(seed)
-
-    def begin_episode(self, episode: int) -> None:
-        self._rng = np.random.default_rng([self.seed, episode])
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return Gains.clipped(self.q.candidates[argmax_random_ties(self.q.values(state), self._rng)])
-
-
