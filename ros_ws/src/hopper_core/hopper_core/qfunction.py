@@ -9,10 +9,11 @@ Defaults are the report's: N = 200 kernels, sigma^2 = 25, and its normalising co
 ``"none"`` (the bare Gaussian, k_i in (0, 1]) and ``"partition"`` (each k_i divided by sum_j k_j, a normalised
 RBF network: Q(s, a) is then a weighted average of the Q_i). Why it matters: the bootstrap of a Q-learning
 target grows by gamma * sum_i k_i. With sigma^2 = 25 in 9 standardised dimensions every kernel is wide
-(k_i is 0.5-0.9 across the data), so with ``"none"`` sum_i k_i is about 140 and the report's rule diverges;
-with ``"report"`` it is about 0.007, which keeps the report's rule stable but makes Q almost myopic (the
-bootstrap is 0.6% of the target); ``"partition"`` makes sum_i k_i = 1 exactly, so the report's rule is a
-contraction (an "averager", Gordon 1995) that still bootstraps with the full gamma.
+(on the 8,542 training transitions of seed 0, sum_i k_i over N = 200 has a median of 129), so with
+``"none"`` the report's rule diverges; with ``"report"`` sum_i k_i is about 0.0066, which keeps the report's
+rule stable but makes Q almost myopic (the bootstrap is 0.6% of the target); ``"partition"`` makes
+sum_i k_i = 1 exactly, so the report's rule is a contraction (an "averager", Gordon 1995) that still
+bootstraps with the full gamma.
 
 Two update rules, both with a per-kernel step ``alpha * k_i``:
 
