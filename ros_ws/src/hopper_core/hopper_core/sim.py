@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
 
@@ -40,6 +41,13 @@ RUNTIME_PARAMS = frozenset(
     }
 )
 """Parameters that may change while the robot runs; they act from the next physics step on."""
+
+ROBOT_COLOURS: dict[int, tuple[float, float, float, float]] = {
+    -1: (0.95, 0.45, 0.05, 1.0),  # body: orange, far from the blue-and-white checker of the ground
+    1: (0.12, 0.12, 0.14, 1.0),  # thigh (the leg housing): near black
+    2: (0.85, 0.05, 0.05, 1.0),  # shin and foot: red
+}
+"""Link colours of the robot in :meth:`HopperSim.camera_image` (link index: RGBA); the URDF has none."""
 
 _URDF_FIELDS = frozenset(f.name for f in fields(HopperParams)) - RUNTIME_PARAMS - {"gravity", "physics_rate_hz"}
 
@@ -260,3 +268,24 @@ class HopperSim:
     def foot_contact(self) -> bool:
         """True if the foot touches the ground (ground truth, for tests; the controller infers contact)."""
         return bool(self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground, linkIndexA=self._shin))
+
+    # --- pictures ---
+    def camera_image(self, width: int, height: int, target: Sequence[float], distance: float, yaw: float,
+                     pitch: float, fov: float = 50.0,
+                     colours: Mapping[int, Sequence[float]] = ROBOT_COLOURS) -> np.ndarray:
+        """An RGB picture (height, width, 3) uint8 from a camera orbiting ``target`` (m) at ``distance`` (m),
+        ``yaw`` and ``pitch`` in degrees (PyBullet's convention: pitch < 0 looks down).
+
+        Uses PyBullet's CPU TinyRenderer, which works headless in DIRECT mode (no display, no GPU). The robot's
+        links are painted with ``colours`` first (every call: a reset rebuilds the world and its colours); this
+        changes nothing in the physics. The ground plane renders with PyBullet's blue-and-white checker.
+        """
+        c = self._client
+        for link, rgba in colours.items():
+            c.changeVisualShape(self.robot, link, rgbaColor=list(rgba))
+        view = c.computeViewMatrixFromYawPitchRoll(list(target), distance, yaw, pitch, 0.0, 2)
+        projection = c.computeProjectionMatrixFOV(fov, width / height, 0.05, 100.0)
+        # no shadows: TinyRenderer's shadow map draws acne rings over the ground and hardly a shadow
+        _, _, rgba_pixels, _, _ = c.getCameraImage(width, height, view, projection, shadow=0,
+                                                   renderer=pybullet.ER_TINY_RENDERER)
+        return np.asarray(rgba_pixels, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
