@@ -13,10 +13,15 @@ then every liftoff) it publishes /hopper/bound and takes the scheduler's answer 
 
 Episodes run one after another from the configured initial conditions; simulated time restarts at 0 with
 each episode (like a simulator reset). The counters are published on /diagnostics.
+
+Wear: the robot's runtime parameters in :data:`WEAR_PARAMS` (leg spring, hip actuator limits, foot friction,
+IMU attitude biases) are ROS parameters that can change on the running node (``hopper param set``); a change
+acts from the next physics step and stays for every later episode, as wear would.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -27,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -37,9 +43,10 @@ from hopper_core.episode import Episode, EpisodeConfig, Tick
 from hopper_core.gains import HAND_TUNED
 from hopper_core.initial_conditions import InitialCondition, sample_initial_conditions
 from hopper_core.model import JOINT_NAMES
+from hopper_core.params import DEFAULT_PARAMS, HopperParams
 from hopper_core.policy import scheduler_state
 from hopper_core.schedule import GainSchedule
-from hopper_core.sim import HopperSim
+from hopper_core.sim import RUNTIME_PARAMS, HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
@@ -81,10 +88,38 @@ PARAMS = [
     ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
 ]
 
+_D = DEFAULT_PARAMS
+WEAR_PARAMS = [
+    # below about m g / stroke = 420 N/m the robot's own weight would put the leg on its stop
+    ParamSpec("spring_stiffness", _D.spring_stiffness, "wear: leg spring stiffness, N/m (from the next physics "
+              "step, kept across episodes)", 500.0, 10000.0),
+    ParamSpec("spring_damping", _D.spring_damping, "wear: leg spring damping, N s/m (critical is about 350)",
+              0.0, 200.0),
+    ParamSpec("hip_torque_limit", _D.hip_torque_limit, "wear: most torque a hip velocity servo may use, N m",
+              0.5, 50.0),
+    ParamSpec("hip_velocity_limit", _D.hip_velocity_limit, "wear: fastest hip speed the servos follow, rad/s",
+              0.5, 20.0),
+    ParamSpec("foot_friction", _D.foot_friction, "wear: friction coefficient of foot and ground", 0.05, 2.0),
+    ParamSpec("imu_roll_bias", _D.imu_roll_bias, "wear: bias added to the measured body roll, rad "
+              "(in /hopper/odom and what the controller sees; the reward and falls use the true attitude)",
+              -0.35, 0.35),
+    ParamSpec("imu_pitch_bias", _D.imu_pitch_bias, "wear: bias added to the measured body pitch, rad", -0.35, 0.35),
+]
+"""Runtime robot parameters (a subset of :data:`hopper_core.sim.RUNTIME_PARAMS`), defaults from DEFAULT_PARAMS."""
+WEAR_UNITS = {"spring_stiffness": "N/m", "spring_damping": "N s/m", "hip_torque_limit": "N m",
+              "hip_velocity_limit": "rad/s", "foot_friction": "", "imu_roll_bias": "rad", "imu_pitch_bias": "rad"}
+assert {spec.name for spec in WEAR_PARAMS} <= RUNTIME_PARAMS and set(WEAR_UNITS) == {s.name for s in WEAR_PARAMS}
+PARAMS += WEAR_PARAMS
+
+
+def _robot(values: dict) -> HopperParams:
+    """The robot with the wear parameters' values (validated: raises ValueError)."""
+    return DEFAULT_PARAMS.with_changes(**{spec.name: float(values[spec.name]) for spec in WEAR_PARAMS})
+
 
 def _check(values: dict) -> str | None:
     try:
-        EpisodeConfig(control_rate_hz=values["control_rate_hz"], max_steps=values["max_steps"])
+        EpisodeConfig(robot=_robot(values), control_rate_hz=values["control_rate_hz"], max_steps=values["max_steps"])
     except ValueError as exc:
         return str(exc)
     return hi.joints_problem(values["joints"])
@@ -96,8 +131,16 @@ class SimNode(Node):
         prefer_sim_time(self)
         self.values = declare_parameters(self, PARAMS, _check)
         v = self.values
-        self.config = EpisodeConfig(control_rate_hz=v["control_rate_hz"], max_steps=v["max_steps"])
-        self.sim = HopperSim(self.config.robot, gui=v["gui"])
+        # the config carries the worn robot: Episode() puts config.robot into the sim at every episode start
+        self.config = EpisodeConfig(robot=_robot(v), control_rate_hz=v["control_rate_hz"], max_steps=v["max_steps"])
+        try:
+            self.sim = HopperSim(self.config.robot, gui=v["gui"])
+        except RuntimeError as exc:  # no display for gui:=true: one line and exit code 2 (see run_node)
+            raise ValueError(f"{hi.SIM_NODE}: gui:=true: {exc}") from None
+        worn = {s.name: v[s.name] for s in WEAR_PARAMS if v[s.name] != s.default}
+        if worn:
+            self.get_logger().info(f"robot wear from the start: {worn}")
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.schedule = GainSchedule(HAND_TUNED)
         self.log = RateLimitedLog(self.get_logger())
         self.counts = {"ticks": 0, "command_timeouts": 0, "late_ticks": 0, "bad_commands": 0,
@@ -125,6 +168,21 @@ class SimNode(Node):
         self.sim.close()
 
     # --- callbacks ---
+    def _on_parameters_set(self, params: list[Parameter]) -> None:
+        """Apply accepted wear parameters to the live robot (between ticks: callbacks run between them) and to
+        the config, so the next episodes keep them; log each change."""
+        changes = {p.name: float(p.value) for p in params if p.name in WEAR_UNITS}
+        old = self.sim.params
+        changes = {name: value for name, value in changes.items() if getattr(old, name) != value}
+        if not changes:
+            return
+        robot = self.sim.set_params(**changes)
+        self.config = dataclasses.replace(self.config, robot=robot)
+        for name, value in changes.items():
+            unit = f" {WEAR_UNITS[name]}" if WEAR_UNITS[name] else ""
+            self.get_logger().info(f"wear: {name} {getattr(old, name)!r} -> {value!r}{unit} "
+                                   f"(from the next physics step, kept across episodes)")
+
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
             stamp, command = hi.msg_to_command(msg, self.values["joints"])

@@ -15,6 +15,16 @@ hopper_sim:
     first_condition: 0
     seed: 0
     peer_timeout_s: 0.0       # 0 = wait for a controller forever
+    gui: false                # open the PyBullet GUI (needs a display); hopper launch --gui sets it
+    # robot wear: changeable on the running sim (hopper param set /hopper_sim NAME VALUE), from the next
+    # physics step on and kept for every later episode; a value outside its [range] is refused
+    spring_stiffness: 3000.0  # N/m, leg spring [500, 10000]
+    spring_damping: 10.0      # N s/m, leg spring damping [0, 200]
+    hip_torque_limit: 20.0    # N m, most torque of a hip servo [0.5, 50]
+    hip_velocity_limit: 8.0   # rad/s, fastest hip speed [0.5, 20]
+    foot_friction: 1.0        # foot-ground friction coefficient [0.05, 2]
+    imu_roll_bias: 0.0        # rad, added to the measured body roll [-0.35, 0.35]
+    imu_pitch_bias: 0.0       # rad, added to the measured body pitch [-0.35, 0.35]
 
 raibert_controller:
   ros__parameters:

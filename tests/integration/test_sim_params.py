@@ -1,0 +1,114 @@
+"""Parameters of the simulation node on the live graph: wear set at runtime, and the GUI without a display."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+
+import pytest
+from std_msgs.msg import Float64MultiArray
+
+from hopper_bringup.launcher import find_executable
+from hopper_core.episode import EpisodeConfig, run_episode
+from hopper_core.initial_conditions import InitialCondition
+from hopper_core.params import DEFAULT_PARAMS
+from hopper_core.policy import FixedGainsPolicy
+from hopper_ros import interfaces as hi
+
+from .graph_harness import HOPPER, reserved_domain, running_graph
+
+pytestmark = pytest.mark.integration
+
+STEPS = 200  # 2 s episodes: many of them in a short test
+FIXED = InitialCondition(roll=0.0, pitch=0.0, drop_height=0.2, vx=0.0, vy=0.0)  # the sim's ic_* defaults
+Signature = tuple[tuple[int, int, float], ...]
+
+
+def signature(messages: list[hi.BoundMessage]) -> Signature:
+    """What an episode did, as /hopper/bound tells it: (bound, start ns, reward of the bound before) each."""
+    return tuple((m.bound, m.time_ns, round(m.reward, 9)) for m in messages)
+
+
+def reference(stiffness: float) -> tuple[Signature, float]:
+    """The same episode in-process with this leg spring: its signature and its mean complete-bound duration."""
+    robot = DEFAULT_PARAMS.with_changes(spring_stiffness=stiffness)
+    result = run_episode(FIXED, FixedGainsPolicy(), EpisodeConfig(robot=robot, max_steps=STEPS))
+    bounds = result.bounds
+    rows = [(i, round(b.start_time * 1e9), round(bounds[i - 1].reward if i else 0.0, 9)) for i, b in enumerate(bounds)]
+    rows.append((len(bounds), STEPS * 10**7, round(bounds[-1].reward, 9)))  # the done message
+    complete = [b.duration for b in bounds if b.complete]
+    return tuple(rows), sum(complete) / len(complete)
+
+
+def test_spring_stiffness_set_on_the_running_sim_changes_the_hopping_and_survives_episode_resets():
+    default, default_period = reference(DEFAULT_PARAMS.spring_stiffness)
+    worn, worn_period = reference(1500.0)
+    assert worn_period > default_period + 0.05  # a softer leg: longer stances, so longer bounds
+    overrides = {"hopper_sim": {"episodes": 0, "conditions": "fixed", "max_steps": STEPS,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0}}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (graph, observer, _):
+        env = dict(os.environ, ROS_DOMAIN_ID=graph.launcher.env["ROS_DOMAIN_ID"],
+                   ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+        def param(*args: str) -> subprocess.CompletedProcess:
+            """`hopper param ...`, spinning the observer meanwhile (it must not fall behind /hopper/bound)."""
+            proc = subprocess.Popen([HOPPER, "param", *args], env=env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+            try:
+                observer.wait_for(lambda: proc.poll() is not None, 60, f"hopper param {' '.join(args)}")
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+            out, err = proc.communicate()
+            return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+        def episodes_done() -> int:
+            return sum(b.done for b in bounds)
+
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: episodes_done() >= 2, 120, "two episodes with the nominal spring")
+        assert param("get", "hopper_sim", "spring_stiffness").stdout.strip() == "Double value is: 3000.0"
+        accepted = param("set", "hopper_sim", "spring_stiffness", "1500.0")
+        assert accepted.returncode == 0 and accepted.stdout.strip() == "Set parameter successful"
+        assert param("get", "hopper_sim", "spring_stiffness").stdout.strip() == "Double value is: 1500.0"
+        for name, value in (("spring_stiffness", "100.0"), ("imu_roll_bias", "1.0"), ("hip_torque_limit", "0.0")):
+            refused = param("set", "hopper_sim", name, value)
+            assert refused.returncode == 1 and "Setting parameter failed" in refused.stderr, refused
+        assert param("get", "hopper_sim", "spring_stiffness").stdout.strip() == "Double value is: 1500.0"
+        assert param("get", "hopper_sim", "imu_roll_bias").stdout.strip() == "Double value is: 0.0"
+        after_refusals = episodes_done()
+        observer.wait_for(lambda: episodes_done() >= after_refusals + 3, 120, "three more episodes")
+        log = "\n".join(graph.output)
+    assert "wear: spring_stiffness 3000.0 -> 1500.0 N/m" in log
+    assert log.count("wear: ") == 1  # the refused values were never applied
+
+    per_episode: dict[int, list[hi.BoundMessage]] = {}
+    for b in bounds:
+        per_episode.setdefault(b.episode, []).append(b)
+    finished = [e for e in sorted(per_episode) if per_episode[e][-1].done and per_episode[e][0].bound == 0]
+    kinds = "".join("D" if signature(per_episode[e]) == default else "W" if signature(per_episode[e]) == worn
+                    else "X" for e in finished)
+    # nominal episodes, at most one that the change cut through, then every episode with the softer spring:
+    # the change is live at once and survives every episode reset, and the refused sets changed nothing
+    assert re.fullmatch("D{2,}X?W{3,}", kinds), kinds
+
+
+def test_gui_without_a_display_exits_with_one_line():
+    sim = str(find_executable("hopper_sim", "hopper_sim_node"))
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    with reserved_domain() as domain:
+        env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        gui = subprocess.run([sim, "--ros-args", "-p", "gui:=true"], env=env, capture_output=True, text=True,
+                             timeout=60)
+        bad_wear = subprocess.run([sim, "--ros-args", "-p", "imu_pitch_bias:=0.5"], env=env, capture_output=True,
+                                  text=True, timeout=60)
+    assert gui.returncode == 2, gui
+    assert gui.stderr.strip().count("\n") == 0 and "Traceback" not in gui.stderr + gui.stdout
+    assert "gui:=true" in gui.stderr and "DISPLAY is not set" in gui.stderr
+    assert bad_wear.returncode == 2 and bad_wear.stderr.strip().count("\n") == 0
+    assert "imu_pitch_bias" in bad_wear.stderr and "out of range" in bad_wear.stderr
