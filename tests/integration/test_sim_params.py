@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 
 import pytest
@@ -16,7 +17,7 @@ from hopper_core.params import DEFAULT_PARAMS
 from hopper_core.policy import FixedGainsPolicy
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, reserved_domain, running_graph
+from .graph_harness import HOPPER, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -101,14 +102,42 @@ def test_spring_stiffness_set_on_the_running_sim_changes_the_hopping_and_survive
 def test_gui_without_a_display_exits_with_one_line():
     sim = str(find_executable("hopper_sim", "hopper_sim_node"))
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    absent = next(n for n in range(97, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}"))
     with reserved_domain() as domain:
         env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        gui = subprocess.run([sim, "--ros-args", "-p", "gui:=true"], env=env, capture_output=True, text=True,
-                             timeout=60)
-        bad_wear = subprocess.run([sim, "--ros-args", "-p", "imu_pitch_bias:=0.5"], env=env, capture_output=True,
+
+        def sim_with(*params: str, **extra_env: str) -> subprocess.CompletedProcess:
+            args = [a for p in params for a in ("-p", p)]
+            return subprocess.run([sim, "--ros-args", *args], env=dict(env, **extra_env), capture_output=True,
                                   text=True, timeout=60)
-    assert gui.returncode == 2, gui
-    assert gui.stderr.strip().count("\n") == 0 and "Traceback" not in gui.stderr + gui.stdout
-    assert "gui:=true" in gui.stderr and "DISPLAY is not set" in gui.stderr
-    assert bad_wear.returncode == 2 and bad_wear.stderr.strip().count("\n") == 0
+
+        unset = sim_with("gui:=true")
+        unreachable = sim_with("gui:=true", DISPLAY=f":{absent}")  # PyBullet alone would kill the process
+        bad_wear = sim_with("imu_pitch_bias:=0.5")
+    for run in (unset, unreachable, bad_wear):
+        assert run.returncode == 2, run
+        assert run.stderr.strip().count("\n") == 0 and "Traceback" not in run.stderr + run.stdout, run
+    assert "gui:=true" in unset.stderr and "DISPLAY is not set" in unset.stderr
+    assert f"cannot reach the X display DISPLAY=:{absent}" in unreachable.stderr
     assert "imu_pitch_bias" in bad_wear.stderr and "out of range" in bad_wear.stderr
+
+
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="needs Xvfb (apt-get install xvfb) for a display")
+def test_gui_opens_where_there_is_a_display():
+    sim = str(find_executable("hopper_sim", "hopper_sim_node"))
+    number = next(n for n in range(97, 200) if not os.path.exists(f"/tmp/.X11-unix/X{n}"))
+    xvfb = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for(lambda: os.path.exists(f"/tmp/.X11-unix/X{number}"), 20, "Xvfb")
+        with reserved_domain() as domain:
+            env = dict(os.environ, DISPLAY=f":{number}", ROS_DOMAIN_ID=str(domain),
+                       ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+            # no peers: past the GUI, the node waits for a controller, gives up after 3 s, and says so
+            run = subprocess.run([sim, "--ros-args", "-p", "gui:=true", "-p", "peer_timeout_s:=3.0"], env=env,
+                                 capture_output=True, text=True, timeout=60)
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    assert run.returncode == 2 and "did not appear within peer_timeout_s" in run.stderr, run
+    assert "waiting for a controller" in run.stdout + run.stderr

@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import re
+import socket
 import time
 from collections.abc import Callable
 
@@ -108,8 +111,37 @@ WEAR_PARAMS = [
 """Runtime robot parameters (a subset of :data:`hopper_core.sim.RUNTIME_PARAMS`), defaults from DEFAULT_PARAMS."""
 WEAR_UNITS = {"spring_stiffness": "N/m", "spring_damping": "N s/m", "hip_torque_limit": "N m",
               "hip_velocity_limit": "rad/s", "foot_friction": "", "imu_roll_bias": "rad", "imu_pitch_bias": "rad"}
-assert {spec.name for spec in WEAR_PARAMS} <= RUNTIME_PARAMS and set(WEAR_UNITS) == {s.name for s in WEAR_PARAMS}
+if not {s.name for s in WEAR_PARAMS} <= RUNTIME_PARAMS or set(WEAR_UNITS) != {s.name for s in WEAR_PARAMS}:
+    raise ImportError("WEAR_PARAMS must be runtime parameters of HopperSim, each with a unit in WEAR_UNITS")
 PARAMS += WEAR_PARAMS
+
+
+def _display_problem(display: str | None) -> str | None:
+    """Why the X display cannot be reached, or None if it can (or cannot be checked).
+
+    PyBullet's GUI ends the whole process, with no message a user can act on, when DISPLAY names a server
+    that is not there; connecting to the server's socket first turns that into one clear line.
+    """
+    if not display:
+        return "the PyBullet GUI needs a display, and DISPLAY is not set (run without --gui)"
+    match = re.fullmatch(r"(?P<host>[^:]*):(?P<number>\d+)(\.\d+)?", display)
+    if match is None:
+        return None  # a form this check does not know (e.g. a launchd path): let PyBullet try
+    host, number = match["host"], int(match["number"])
+    try:
+        if host in ("", "unix"):
+            path = f"/tmp/.X11-unix/X{number}"
+            with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as sock:
+                sock.settimeout(2.0)
+                try:
+                    sock.connect(path)
+                except OSError:
+                    sock.connect("\0" + path)  # Linux X servers also listen on an abstract socket
+        else:
+            socket.create_connection((host, 6000 + number), timeout=2.0).close()
+    except OSError as exc:
+        return f"cannot reach the X display DISPLAY={display} ({exc.strerror or exc}); run without --gui"
+    return None
 
 
 def _robot(values: dict) -> HopperParams:
@@ -133,9 +165,11 @@ class SimNode(Node):
         v = self.values
         # the config carries the worn robot: Episode() puts config.robot into the sim at every episode start
         self.config = EpisodeConfig(robot=_robot(v), control_rate_hz=v["control_rate_hz"], max_steps=v["max_steps"])
+        if v["gui"] and (problem := _display_problem(os.environ.get("DISPLAY"))):
+            raise ValueError(f"{hi.SIM_NODE}: gui:=true: {problem}")  # one line and exit code 2 (see run_node)
         try:
             self.sim = HopperSim(self.config.robot, gui=v["gui"])
-        except RuntimeError as exc:  # no display for gui:=true: one line and exit code 2 (see run_node)
+        except RuntimeError as exc:
             raise ValueError(f"{hi.SIM_NODE}: gui:=true: {exc}") from None
         worn = {s.name: v[s.name] for s in WEAR_PARAMS if v[s.name] != s.default}
         if worn:
