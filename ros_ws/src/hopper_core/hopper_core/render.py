@@ -16,6 +16,7 @@ default size takes about 7 s. Rendering changes nothing in the physics: the epis
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,9 +67,9 @@ def render_episode(out: str | Path, seconds: float = 5.0, condition: InitialCond
     on control ticks. Raises ValueError for a bad size, duration or rate.
     """
     config = config if config is not None else EpisodeConfig()
-    steps = round(seconds / REWARD_PERIOD)
-    if steps < 1:
-        raise ValueError(f"seconds must be at least {REWARD_PERIOD}, got {seconds}")
+    if not (math.isfinite(seconds) and math.isfinite(fps) and seconds * fps >= 1):
+        raise ValueError(f"seconds and fps must be finite and give at least one frame, got {seconds} s at {fps} fps")
+    steps = max(1, round(seconds / REWARD_PERIOD))
     if not (16 <= width <= 4096 and 16 <= height <= 4096):
         raise ValueError(f"width and height must lie in [16, 4096] pixels, got {width}x{height}")
     ticks_per_frame = config.control_rate_hz / fps if fps > 0 else 0.0
