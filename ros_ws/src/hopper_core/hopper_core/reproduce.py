@@ -137,6 +137,17 @@ def collect_dataset(config: ReproduceConfig, seed: int, cache: Path | None, work
 
 
 # --- one seed ---
+def experiment1(config: ReproduceConfig, data: Transitions, seed: int) -> list[RBFQFunction]:
+    """The report's experiment 1: its Q-function and rule, alpha(i) = 0.8 exp(-i) for passes i = 0 .. 4;
+    the Q-function after each pass."""
+    q = RBFQFunction.fit(data.states, data.actions, config.n_kernels, config.sigma2, seed=seed, kernel_norm="report")
+    snapshots = []
+    for i in range(config.exp1_passes):
+        batch_pass(q, data, alpha=config.exp1_alpha0 * math.exp(-i), gamma=config.gamma)
+        snapshots.append(replace(q, weights=q.weights.copy()))
+    return snapshots
+
+
 def _record(ev: Evaluation) -> dict:
     return {"atr": ev.atr, "fall_rate": ev.fall_rate, "totals": ev.totals.tolist(), "fallen": ev.fallen.tolist()}
 
@@ -153,15 +164,10 @@ def run_seed(config: ReproduceConfig, seed: int, cache: Path | None, workers: in
     timings["data_s"] = time.perf_counter() - t0
     out["transitions"] = len(data)
 
-    # experiment 1: alpha(i) = 0.8 exp(-i), i = 0 .. passes-1
     t0 = time.perf_counter()
-    q = RBFQFunction.fit(data.states, data.actions, config.n_kernels, config.sigma2, seed=seed, kernel_norm="report")
-    snapshots = []
-    for i in range(config.exp1_passes):
-        batch_pass(q, data, alpha=config.exp1_alpha0 * math.exp(-i), gamma=config.gamma)
-        snapshots.append(replace(q, weights=q.weights.copy()))
-    # experiment 2: alpha = 0.01, evaluated every exp2_eval_every passes
-    q2 = replace(q, weights=np.zeros_like(q.weights))
+    snapshots = experiment1(config, data, seed)
+    # experiment 2: alpha = 0.01, evaluated every exp2_eval_every passes (same centres, Q_i from 0)
+    q2 = replace(snapshots[0], weights=np.zeros_like(snapshots[0].weights))
     exp2_iters, exp2_snaps = [], []
     for i in range(1, config.exp2_passes + 1):
         batch_pass(q2, data, alpha=config.exp2_alpha, gamma=config.gamma)
