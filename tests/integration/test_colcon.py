@@ -47,3 +47,10 @@ def test_executables_land_where_ros2_run_looks(install):
 
 def test_the_config_is_installed_in_share(install):
     assert (install / "hopper_bringup" / "share" / "hopper_bringup" / "config" / "hopper.yaml").is_file()
+
+
+def test_the_launch_file_is_installed_in_share(install):
+    launch = install / "hopper_bringup" / "share" / "hopper_bringup" / "launch" / "hopper.launch.py"
+    assert launch.is_file(), "ros2 launch hopper_bringup hopper.launch.py would not find it"
+    source = REPO / "ros_ws" / "src" / "hopper_bringup" / "launch" / "hopper.launch.py"
+    assert launch.read_text() == source.read_text()

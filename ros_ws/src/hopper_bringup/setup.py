@@ -13,6 +13,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", [f"{PACKAGE}/config/hopper.yaml"]),
+        (f"share/{PACKAGE}/launch", ["launch/hopper.launch.py"]),  # ros2 launch hopper_bringup hopper.launch.py
     ],
     install_requires=["setuptools"],
     zip_safe=False,
