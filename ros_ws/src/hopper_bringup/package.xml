@@ -16,6 +16,12 @@
   <exec_depend>hopper_sim</exec_depend>
   <exec_depend>raibert_controller</exec_depend>
   <exec_depend>q_scheduler</exec_depend>
+  <exec_depend>hopper_core</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <!-- launch/hopper.launch.py, on a full ROS 2 install -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
