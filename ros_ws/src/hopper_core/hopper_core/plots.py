@@ -72,7 +72,7 @@ def plot_run(data: RunData, out_dir: Path, title: str = "") -> list[Path]:
             for t in _episode_starts(data.bound_time, data.bound_episode):
                 ax.axvline(t, color="0.8", lw=0.8, zorder=0)
         axes[0].set_title(f"Gains per bound{title}")
-        axes[-1].set_xlabel("simulated time [s] (grey lines: episode starts)")
+        axes[-1].set_xlabel("run time [s]: simulated, episodes one after another (grey lines: episode starts)")
         save(fig, "gains.png")
 
     if data.decision_values:
@@ -84,7 +84,7 @@ def plot_run(data: RunData, out_dir: Path, title: str = "") -> list[Path]:
         chosen = [v[c] for v, c in zip(data.decision_values, data.decision_chosen, strict=True)]
         ax.plot(data.decision_time, best, color="tab:blue", lw=1, label="greedy (max)")
         ax.scatter(data.decision_time, chosen, s=10, color="tab:red", zorder=3, label="chosen")
-        ax.set_xlabel("simulated time [s]")
+        ax.set_xlabel("run time [s] (simulated)")
         ax.set_ylabel("Q(s, candidate gains)")
         ax.set_title(f"Q-values of the candidate gains at each decision{title}")
         ax.legend(fontsize=8, loc="lower right")
@@ -114,7 +114,7 @@ def plot_run(data: RunData, out_dir: Path, title: str = "") -> list[Path]:
         ax2.plot(data.state_time, data.height, lw=0.6, color="0.6", label="body height")
         ax2.scatter(apex_t, apex_z, s=12, color="tab:green", zorder=3, label="apex per bound")
         ax2.set_ylabel("height [m]")
-        ax2.set_xlabel("simulated time [s]")
+        ax2.set_xlabel("run time [s] (simulated)")
         ax2.legend(fontsize=8)
         save(fig, "attitude.png")
     return written

@@ -139,15 +139,21 @@ def recovery_episodes(returns: np.ndarray, config: WearConfig) -> float:
     return math.nan
 
 
+def _returns(runs: list[dict], method: str) -> np.ndarray:
+    """(seeds, episodes) returns of one method, in seed order."""
+    return np.array([run["returns"] for run in sorted(runs, key=lambda x: x["seed"]) if run["method"] == method])
+
+
 def summarise(config: WearConfig, runs: list[dict]) -> tuple[dict, list[list[str]]]:
     b, w = config.block, config.episodes_before
     summary: dict[str, float | int] = {"n_seeds": len(config.seeds), "episodes_before": w,
                                        "episodes_after": config.episodes_after, "block": b}
     rows = []
     n_blocks = config.episodes_after // b
+    reference = _returns(runs, "hand_tuned") if "hand_tuned" in config.methods else None
     for m in config.methods:
-        r = np.array([run["returns"] for run in runs if run["method"] == m])
-        f = np.array([run["falls"] for run in runs if run["method"] == m], dtype=float)
+        r = _returns(runs, m)
+        f = np.array([run["falls"] for run in sorted(runs, key=lambda x: x["seed"]) if run["method"] == m], dtype=float)
         before, after = bootstrap_ci(r[:, w - b:w]), bootstrap_ci(r[:, w:])
         last = bootstrap_ci(r[:, -b:])
         fb, fa = bootstrap_ci(f[:, w - b:w]), bootstrap_ci(f[:, w:])
@@ -161,7 +167,14 @@ def summarise(config: WearConfig, runs: list[dict]) -> tuple[dict, list[list[str
                     f"{m}_fall_rate_after": fa.mean, f"{m}_recovered_seeds": len(recovered),
                     f"{m}_recovery_episodes_median": float(np.median(recovered)) if recovered else math.nan}
         blocks = [f"{r[:, w + i * b:w + (i + 1) * b].mean():.1f}" for i in range(n_blocks)]
+        versus = "-"
+        if reference is not None and m != "hand_tuned":  # paired: the same starts, the same robot
+            diff = bootstrap_ci(r[:, w:] - reference[:, w:])
+            summary |= {f"{m}_minus_hand_tuned_after": diff.mean, f"{m}_minus_hand_tuned_after_ci_low": diff.low,
+                        f"{m}_minus_hand_tuned_after_ci_high": diff.high}
+            versus = str(diff)
         rows.append([LABELS[m], str(before), f"{100 * fb.mean:.0f}%", *blocks, str(after), f"{100 * fa.mean:.0f}%",
+                     versus,
                      f"{len(recovered)}/{len(rec)}" + (f", median {np.median(recovered):.0f}" if recovered else "")])
     summary = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in summary.items()}
     return summary, rows
@@ -172,6 +185,7 @@ def write_outputs(config: WearConfig, out_dir: Path, runs: list[dict], wall: flo
     summary, rows = summarise(config, runs)
     summary["wall_s"] = round(wall, 1)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")  # every return and fall, to re-make the tables
     b, w = config.block, config.episodes_before
     p = config.profile
     blocks = [f"after {i * b + 1}-{(i + 1) * b}" for i in range(config.episodes_after // b)]
@@ -180,8 +194,9 @@ def write_outputs(config: WearConfig, out_dir: Path, runs: list[dict], wall: flo
              f"with 95% bootstrap CIs over seeds and episodes; blocks of {b} episodes; recovered = trailing "
              f"{b}-episode mean back within {100 * config.recovery_tolerance:.0f}% of the method's own pre-wear "
              f"block (seeds, median episodes after the wear). Wall time {wall / 60:.1f} min.", "",
-             "| method | last block before | falls | " + " | ".join(blocks) + " | all after | falls | recovered |",
-             "|---|" + "---:|" * (len(blocks) + 5)]
+             "| method | last block before | falls | " + " | ".join(blocks)
+             + " | all after | falls | after, minus hand-tuned (paired) | recovered |",
+             "|---|" + "---:|" * (len(blocks) + 6)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     (out_dir / "results.md").write_text("\n".join(lines) + "\n")
     with open(out_dir / "returns.csv", "w", newline="") as fh:
@@ -199,16 +214,23 @@ def _plot(config: WearConfig, out_dir: Path, runs: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 7), sharex=True, height_ratios=(3, 2))
     window = max(1, config.block // 2)
+    kernel = np.ones(window) / window
+    reference = _returns(runs, "hand_tuned").mean(axis=0) if "hand_tuned" in config.methods else None
     for m in config.methods:
-        r = np.array([run["returns"] for run in runs if run["method"] == m]).mean(axis=0)
-        smooth = np.convolve(r, np.ones(window) / window, mode="valid")
-        ax.plot(np.arange(window - 1, len(r)), smooth, lw=1.8, label=LABELS[m])
-    ax.axvline(config.episodes_before - 0.5, color="k", ls="--", lw=1)
+        r = _returns(runs, m).mean(axis=0)
+        x = np.arange(window - 1, len(r))
+        ax.plot(x, np.convolve(r, kernel, mode="valid"), lw=1.8, label=LABELS[m])
+        if reference is not None and m != "hand_tuned":
+            ax2.plot(x, np.convolve(r - reference, kernel, mode="valid"), lw=1.5, label=LABELS[m])
+    for a in (ax, ax2):
+        a.axvline(config.episodes_before - 0.5, color="k", ls="--", lw=1)
     ax.text(config.episodes_before + 1, ax.get_ylim()[0] + 5, "wear", fontsize=9)
-    ax.set_xlabel("episode")
-    ax.set_ylabel(f"episode return, mean of {len(config.seeds)} seeds, {window}-episode average")
+    ax2.axhline(0, color="tab:blue", lw=1)
+    ax2.set_ylabel("minus hand-tuned\n(same episodes)")
+    ax2.set_xlabel("episode")
+    ax.set_ylabel(f"return, mean of {len(config.seeds)} seeds,\n{window}-episode average")
     ax.set_title("Adaptation under wear: spring -30%, hip torque -40%, 3 deg roll bias")
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
