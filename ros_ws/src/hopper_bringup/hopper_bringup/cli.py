@@ -2,12 +2,13 @@
 
 ros2cli and launch cannot be installed from the PyPI wheels, so this command provides what a user needs:
 
-    hopper launch [--config F] [--mode lockstep|realtime] [--episodes N]
+    hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]]
     hopper demo [--hops N]
     hopper run PACKAGE EXECUTABLE [ARGS...]
     hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
     hopper node list
     hopper param list NODE | get NODE NAME | set NODE NAME VALUE
+    hopper bag info FILE                                  (an MCAP file of hopper launch --record)
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
 """
 
@@ -45,8 +46,57 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
+    if getattr(args, "record", None) is not None:
+        return _launch_recording(args)
     launcher = Launcher(_config(args), _node_args(args))
     return launcher.run()
+
+
+def _launch_recording(args: argparse.Namespace) -> int:
+    """Launch with a recorder subscribed before the nodes start. The simulation starts paused and the recorder
+    unpauses it once every publisher sends to it (unless the config itself starts paused: then the user does)."""
+    from hopper_bringup.recording import Recorder, default_record_path
+
+    config = _config(args)
+    path = Path(args.record) if args.record else default_record_path()
+    user_paused = bool(load_config(config).get("hopper_sim", {}).get("start_paused", False))
+    node_args = _node_args(args)
+    node_args["hopper_sim"] += ["-p", "start_paused:=true"]
+    os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
+    launcher = Launcher(config, node_args)
+    recorder = Recorder(path, unpause=not user_paused,
+                        metadata={"config": str(config), "mode": args.mode or "", "episodes": str(args.episodes)})
+    code = 1
+    try:
+        recorder.start()
+        print(f"[record] recording every topic to {path}", flush=True)
+        code = launcher.run(until=lambda: recorder.problem is not None)
+    finally:
+        while True:  # a second Ctrl-C must not cut the file off before its summary is written
+            try:
+                summary = recorder.stop()
+                break
+            except KeyboardInterrupt:
+                continue
+    counts = ", ".join(f"{topic} {n}" for topic, n in sorted(summary.counts.items()))
+    print(f"[record] {path}: {summary.messages} messages in {summary.duration_s:.1f} s ({counts}); "
+          f"recorder CPU {summary.cpu_s:.2f} s", flush=True)
+    if summary.gaps:
+        print(f"[record] sequence gaps (messages not recorded): {summary.gaps}", file=sys.stderr)
+    if recorder.problem:
+        print(f"[record] {recorder.problem}", file=sys.stderr)
+        return code or 1
+    return code
+
+
+def cmd_bag(args: argparse.Namespace) -> int:
+    from hopper_bringup.recording import format_bag_info, read_bag_info
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    print(format_bag_info(read_bag_info(path)))
+    return 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -170,6 +220,8 @@ def parser() -> argparse.ArgumentParser:
     launch.add_argument("--config", help="YAML parameters of all nodes (default: hopper_bringup's)")
     launch.add_argument("--mode", choices=("lockstep", "realtime"), help="override the simulation's mode")
     launch.add_argument("--episodes", type=int, help="episodes to run before stopping (0 = until Ctrl-C)")
+    launch.add_argument("--record", nargs="?", const="", metavar="FILE",
+                        help="record every topic to an MCAP file (default runs/<UTC time>/graph.mcap)")
     launch.set_defaults(func=cmd_launch)
 
     demo = sub.add_parser("demo", help="launch headless, print a per-hop table from /hopper/bound, stop")
@@ -215,6 +267,12 @@ def parser() -> argparse.ArgumentParser:
     pset.add_argument("name")
     pset.add_argument("value")
     param.set_defaults(func=cmd_param)
+
+    bag = sub.add_parser("bag", help="inspect a recording (MCAP), as ros2 bag info does")
+    bsub = bag.add_subparsers(dest="verb", required=True)
+    binfo = bsub.add_parser("info")
+    binfo.add_argument("file")
+    bag.set_defaults(func=cmd_bag)
 
     reproduce = sub.add_parser("reproduce", add_help=False, help="the report's batch Q-learning experiments with "
                                "baselines and confidence intervals (hopper reproduce --help)")
