@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_co
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -33,6 +33,10 @@ bench: $(STAMP)
 # The report's batch experiments with baselines and CIs: results/reproduce/ (summary.json, tables, figures).
 reproduce: $(STAMP)
 	$(VENV)/bin/hopper reproduce --out results/reproduce
+
+# Adaptation under wear: fixed, frozen batch-learned and online schedules: results/wear/.
+wear: $(STAMP)
+	$(VENV)/bin/hopper wear --out results/wear
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -2,28 +2,36 @@
 
 ros2cli and launch cannot be installed from the PyPI wheels, so this command provides what a user needs:
 
-    hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]]
-    hopper demo [--hops N]
+    hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
+    hopper demo [--hops N]                                (also leaves runs/<timestamp>/: bag, plots, summary)
     hopper run PACKAGE EXECUTABLE [ARGS...]
     hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
     hopper node list
     hopper param list NODE | get NODE NAME | set NODE NAME VALUE
     hopper bag info FILE                                  (an MCAP file of hopper launch --record)
+    hopper plot RUN_DIR                                   (PNG pictures of a recorded run)
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
+    hopper wear [--quick] [--seeds N] [--out DIR]        (adaptation under wear, no ROS)
+    hopper render [--out F.gif] [--seconds S] ...        (a GIF of an episode, headless, no ROS)
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hopper_bringup.config import NODES, ConfigError, default_config_path, load_config
 from hopper_bringup.launcher import Launcher, find_executable, graph_environment
+
+if TYPE_CHECKING:
+    from hopper_bringup.live_plot import LivePlot
 
 
 def _config(args: argparse.Namespace) -> Path:
@@ -42,17 +50,35 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         controller += ["-p", f"wait_for_gains:={'true' if args.mode == 'lockstep' else 'false'}"]
     if getattr(args, "episodes", None) is not None:
         sim += ["-p", f"episodes:={args.episodes}"]
+    if getattr(args, "gui", False):
+        sim += ["-p", "gui:=true"]
     return {"hopper_sim": sim, "raibert_controller": controller}
 
 
+def _live_plot(args: argparse.Namespace) -> LivePlot | None:
+    """The --plot window (checked for a display before anything starts), or None."""
+    if not getattr(args, "plot", False):
+        return None
+    from hopper_bringup.live_plot import LivePlot, require_display
+
+    require_display()
+    os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
+    return LivePlot()
+
+
 def cmd_launch(args: argparse.Namespace) -> int:
-    if getattr(args, "record", None) is not None:
-        return _launch_recording(args)
-    launcher = Launcher(_config(args), _node_args(args))
-    return launcher.run()
+    config = _config(args)
+    live = _live_plot(args)
+    try:
+        if getattr(args, "record", None) is not None:
+            return _launch_recording(args, live)
+        return Launcher(config, _node_args(args)).run(until=live.step if live else lambda: False)
+    finally:
+        if live is not None:
+            live.close()
 
 
-def _launch_recording(args: argparse.Namespace) -> int:
+def _launch_recording(args: argparse.Namespace, live: LivePlot | None = None) -> int:
     """Launch with a recorder subscribed before the nodes start. The simulation starts paused and the recorder
     unpauses it once every publisher sends to it (unless the config itself starts paused: then the user does)."""
     from hopper_bringup.recording import Recorder, default_record_path
@@ -70,7 +96,7 @@ def _launch_recording(args: argparse.Namespace) -> int:
     try:
         recorder.start()
         print(f"[record] recording every topic to {path}", flush=True)
-        code = launcher.run(until=lambda: recorder.problem is not None)
+        code = launcher.run(until=lambda: recorder.problem is not None or bool(live and live.step()))
     finally:
         while True:  # a second Ctrl-C must not cut the file off before its summary is written
             try:
@@ -106,51 +132,80 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Launch the graph headless in lockstep, print a table of the first N hops from /hopper/bound, stop."""
-    import rclpy
+    """Launch the graph headless in lockstep, print a table of the first N hops from /hopper/bound, stop, and
+    leave a run folder: the bag of every topic, the pictures of the run and a short Markdown summary."""
     from std_msgs.msg import Float64MultiArray
 
-    from hopper_bringup.graph_tools import GraphClient, start_simulation
+    from hopper_bringup.graph_tools import GraphClient
+    from hopper_bringup.recording import Recorder, default_record_path
     from hopper_ros import interfaces as hi
 
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
     node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes))
-    node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused once this command listens
-    launcher = Launcher(_config(args), node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
+    node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused by the recorder once all listen
+    config = _config(args)
+    launcher = Launcher(config, node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
+    bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
     rows: list[hi.BoundMessage] = []
+    lines: list[str] = []
     finished = threading.Event()
+    header = (f"{'ep':>3} {'hop':>4} {'t_end':>6} {'xdot':>7} {'ydot':>7} {'pitch':>7} {'roll':>7}"
+              f" {'k_foot':>7} {'kp_att':>7} {'kd_att':>7} {'reward':>7}")
     print(f"Launching the graph headless (lockstep, {args.episodes} episode(s) of the test set); "
           f"showing {args.hops} hops from /hopper/bound")
-    print(f"{'ep':>3} {'hop':>4} {'t_end':>6} {'xdot':>7} {'ydot':>7} {'pitch':>7} {'roll':>7}"
-          f" {'k_foot':>7} {'kp_att':>7} {'kd_att':>7} {'reward':>7}")
+    print(header)
 
     with GraphClient() as client:
         def on_bound(msg: Float64MultiArray) -> None:
             bound = hi.BoundMessage.from_msg(msg)
-            if bound.bound > 0 or bound.done:
+            if (bound.bound > 0 or bound.done) and len(rows) < args.hops:
                 rows.append(bound)
                 s = bound.state
-                print(f"{bound.episode:>3} {bound.bound - 1:>4} {bound.time_ns * 1e-9:>6.2f} {s[0]:>7.3f} {s[1]:>7.3f}"
-                      f" {math.degrees(s[2]):>7.2f} {math.degrees(s[3]):>7.2f} {bound.gains.k_foot:>7.3f}"
-                      f" {bound.gains.kp_att:>7.2f} {bound.gains.kd_att:>7.3f} {bound.reward:>7.2f}"
-                      + ("  FELL" if bound.fallen else "") + ("  (episode end)" if bound.done else ""), flush=True)
+                line = (f"{bound.episode:>3} {bound.bound - 1:>4} {bound.time_ns * 1e-9:>6.2f} {s[0]:>7.3f} "
+                        f"{s[1]:>7.3f} {math.degrees(s[2]):>7.2f} {math.degrees(s[3]):>7.2f} {bound.gains.k_foot:>7.3f}"
+                        f" {bound.gains.kp_att:>7.2f} {bound.gains.kd_att:>7.3f} {bound.reward:>7.2f}"
+                        + ("  FELL" if bound.fallen else "") + ("  (episode end)" if bound.done else ""))
+                lines.append(line)
+                print(line, flush=True)
             if len(rows) >= args.hops:
                 finished.set()
 
-        client.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, on_bound, hi.BOUND_QOS)
-
-        def listen() -> None:
-            start_simulation(client.node, lambda: rclpy.spin_once(client.node, timeout_sec=0.05))
-            _spin_until(client, finished)
-
-        spin = threading.Thread(target=listen, daemon=True)
+        subscription = client.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, on_bound, hi.BOUND_QOS)
+        recorder = Recorder(bag, unpause=True, also_wait=lambda: subscription.get_publisher_count() > 0,
+                            metadata={"config": str(config), "mode": "lockstep", "episodes": str(args.episodes)},
+                            log=lambda line: None)
+        recorder.start()
+        spin = threading.Thread(target=_spin_until, args=(client, finished), daemon=True)
         spin.start()
-        code = launcher.run(until=finished.is_set)
-        finished.set()
-        spin.join(timeout=2.0)
+        try:
+            code = launcher.run(until=lambda: finished.is_set() or recorder.problem is not None)
+        finally:
+            finished.set()
+            spin.join(timeout=2.0)
+            summary = recorder.stop()
     total = sum(r.reward for r in rows)
     print(f"{len(rows)} hops, reward {total:.2f} over them" + ("" if code == 0 else f"; exit code {code}"))
+    if recorder.problem:
+        print(f"hopper demo: recording failed: {recorder.problem}", file=sys.stderr)
+        return code or 1
+    _write_run_folder(bag, header, lines, total, summary)
     return code
+
+
+def _write_run_folder(bag: Path, header: str, lines: list[str], total: float, summary: object) -> None:
+    """Pictures from the bag and a Markdown summary beside it."""
+    from hopper_bringup.run_plots import read_bag
+    from hopper_core.plots import plot_run
+
+    pictures = plot_run(read_bag(bag), bag.parent, title=f" ({bag.parent.name})")
+    counts = getattr(summary, "counts", {})
+    text = [f"# Demo run {bag.parent.name}", "",
+            f"The graph in lockstep with the configured scheduler; {len(lines)} hops, reward {total:.2f} over them.",
+            "", "```", header, *lines, "```", "",
+            f"Bag: `{bag.name}` ({sum(counts.values())} messages; `hopper bag info {bag}`), "
+            f"pictures: {', '.join(f'`{p.name}`' for p in pictures)} (`hopper plot {bag.parent}` draws them again)."]
+    (bag.parent / "summary.md").write_text("\n".join(text) + "\n")
+    print(f"run folder: {bag.parent} (graph.mcap, summary.md, {', '.join(p.name for p in pictures)})")
 
 
 def _spin_until(client: object, finished: threading.Event) -> None:
@@ -206,10 +261,9 @@ def cmd_param(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    from hopper_core.reproduce import main as reproduce_main
-
-    return reproduce_main(args.args)
+PASS_THROUGH = {"reproduce": "hopper_core.reproduce", "plot": "hopper_bringup.run_plots", "wear": "hopper_core.wear",
+                "render": "hopper_core.render"}
+"""Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
 def parser() -> argparse.ArgumentParser:
@@ -222,12 +276,16 @@ def parser() -> argparse.ArgumentParser:
     launch.add_argument("--episodes", type=int, help="episodes to run before stopping (0 = until Ctrl-C)")
     launch.add_argument("--record", nargs="?", const="", metavar="FILE",
                         help="record every topic to an MCAP file (default runs/<UTC time>/graph.mcap)")
+    launch.add_argument("--plot", action="store_true", help="a window with the gains and Q-values as they change "
+                        "(needs a display)")
+    launch.add_argument("--gui", action="store_true", help="the PyBullet GUI (needs a display; slow in lockstep)")
     launch.set_defaults(func=cmd_launch)
 
     demo = sub.add_parser("demo", help="launch headless, print a per-hop table from /hopper/bound, stop")
     demo.add_argument("--config", help="YAML parameters of all nodes (default: hopper_bringup's)")
     demo.add_argument("--hops", type=int, default=20, help="hops to show (default 20)")
     demo.add_argument("--episodes", type=int, default=3, help="episodes at most (default 3)")
+    demo.add_argument("--out", help="run folder (default runs/<UTC timestamp>/)")
     demo.set_defaults(func=cmd_demo)
 
     run = sub.add_parser("run", help="run one node executable, as ros2 run does")
@@ -274,17 +332,24 @@ def parser() -> argparse.ArgumentParser:
     binfo.add_argument("file")
     bag.set_defaults(func=cmd_bag)
 
+    for name, text in (("plot", "PNG pictures of a recorded run (hopper plot --help)"),
+                       ("wear", "adaptation under wear: fixed, frozen and online schedules (hopper wear --help)"),
+                       ("render", "a GIF of one episode, headless (hopper render --help)")):
+        sub.add_parser(name, add_help=False, help=text).add_argument("args", nargs=argparse.REMAINDER)
     reproduce = sub.add_parser("reproduce", add_help=False, help="the report's batch Q-learning experiments with "
                                "baselines and confidence intervals (hopper reproduce --help)")
     reproduce.add_argument("args", nargs=argparse.REMAINDER)
-    reproduce.set_defaults(func=cmd_reproduce)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["reproduce"]:  # its own parser (argparse's REMAINDER does not pass options through)
-        return cmd_reproduce(argparse.Namespace(args=argv[1:]))
+    if argv[:1] and argv[0] in PASS_THROUGH:  # their own parsers (argparse's REMAINDER drops leading options)
+        try:
+            return importlib.import_module(PASS_THROUGH[argv[0]]).main(argv[1:])
+        except (FileNotFoundError, RuntimeError) as exc:
+            print(f"hopper: {exc}", file=sys.stderr)
+            return 1
     args = parser().parse_args(argv)
     try:
         return args.func(args)

@@ -361,8 +361,10 @@ class Recorder:
     def __init__(self, path: Path, *, domain_id: int | None = None, unpause: bool = False,
                  topics: Sequence[TopicSpec] = GRAPH_TOPICS, discover: bool = True,
                  metadata: dict[str, str] | None = None, match_timeout_s: float = 60.0,
-                 log: Callable[[str], None] = lambda line: print(f"[record] {line}", flush=True)) -> None:
+                 log: Callable[[str], None] = lambda line: print(f"[record] {line}", flush=True),
+                 also_wait: Callable[[], bool] = lambda: True) -> None:
         self.path, self.domain_id, self.unpause, self.topics, self.discover = path, domain_id, unpause, topics, discover
+        self.also_wait = also_wait  # with unpause: another listener of this process that must be ready too
         self.metadata, self.match_timeout_s, self.log = dict(metadata or {}), match_timeout_s, log
         self.problem: str | None = None
         self.unpaused = threading.Event()
@@ -612,7 +614,7 @@ class _Session:
         pending = [c for c in self._calls if not c.answered()]
         for call in pending:
             call.step(now)
-        if not pending:
+        if not pending and self.r.also_wait():
             self._unpause.step(now)
             if self._unpause.answered():
                 for call in [*self._calls, self._unpause]:
