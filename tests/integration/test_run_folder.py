@@ -1,0 +1,58 @@
+"""make demo's run folder (bag, pictures, summary), hopper plot on it, and the display-less refusals."""
+
+import os
+import subprocess
+
+import numpy as np
+from PIL import Image
+
+from tests.integration.graph_harness import HOPPER, clean_shared_memory, processes_with, reserved_domain
+
+
+def run_hopper(args, env, timeout=120):
+    return subprocess.run([HOPPER, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_demo_leaves_a_run_folder_that_hopper_plot_can_draw_again(tmp_path):
+    run = tmp_path / "run"
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        try:
+            demo = run_hopper(["demo", "--hops", "12", "--out", str(run)], env)
+        finally:
+            clean_shared_memory()
+    assert demo.returncode == 0, demo.stdout[-2000:] + demo.stderr[-2000:]
+    assert "12 hops" in demo.stdout and f"run folder: {run}" in demo.stdout
+    names = {p.name for p in run.iterdir()}
+    assert {"graph.mcap", "summary.md", "gains.png", "attitude.png", "returns.png"} <= names, names
+    summary = (run / "summary.md").read_text()
+    assert summary.count("\n  0 ") + summary.count("\n  1 ") == 12  # the same 12 hop rows as printed
+    for name in ("gains.png", "attitude.png"):
+        image = Image.open(run / name)
+        assert image.size[0] > 500 and len(np.unique(np.asarray(image.convert("L")))) > 20  # not blank
+
+    info = run_hopper(["bag", "info", str(run / "graph.mcap")], env)
+    assert info.returncode == 0 and "/hopper/bound" in info.stdout and "/joint_states" in info.stdout
+
+    again = tmp_path / "again"
+    plot = run_hopper(["plot", str(run), "--out", str(again)], env)
+    assert plot.returncode == 0, plot.stderr
+    assert {p.name for p in again.iterdir()} == {"gains.png", "attitude.png", "returns.png"}
+    missing = run_hopper(["plot", str(tmp_path / "nothing")], env)
+    assert missing.returncode == 1 and "no such run folder" in missing.stderr
+
+
+def test_plot_and_gui_without_a_display_are_refused_with_one_line_before_anything_starts(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    result = run_hopper(["launch", "--plot", "--episodes", "1"], env, timeout=60)
+    assert result.returncode == 1
+    assert "--plot needs a display" in result.stderr and "Traceback" not in result.stderr
+    assert not processes_with("hopper_sim_node --ros-args --params-file")  # nothing was started
+
+
+def test_render_verb_writes_a_gif(tmp_path):
+    out = tmp_path / "hop.gif"
+    result = run_hopper(["render", "--out", str(out), "--seconds", "0.4", "--width", "96", "--height", "72"],
+                        dict(os.environ))
+    assert result.returncode == 0, result.stderr
+    assert Image.open(out).n_frames == 10
