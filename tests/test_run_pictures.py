@@ -18,17 +18,23 @@ def bound(episode, index, t, reward, gains, done=False, fallen=False):
 
 def test_episodes_follow_each_other_and_every_bound_gets_the_gains_it_ran_with():
     c = RunCollector()
-    # episode 0: decisions at 0 and 0.5 s, ends at 1.0 s; the message of a decision carries the closed bound's gains
-    for msg in (bound(0, 0, 0.0, 0.0, HAND_TUNED), bound(0, 1, 0.5, 40.0, G1), bound(0, 2, 1.0, 20.0, G2, done=True),
-                bound(1, 0, 0.0, 0.0, HAND_TUNED), bound(1, 1, 0.6, 10.0, G2, done=True, fallen=True)):
-        c.add_bound(msg)
-    for t, z in ((0.0, 0.7), (0.4, 0.8), (0.9, 0.6), (0.1, 0.75), (0.5, 0.5)):  # time goes back: episode 1
-        c.add_state(int(t * 1e9), 0.0, 0.0, z)
+    # in the order the simulation publishes: a decision, then the states of its ticks; the end after the last
+    # state. The message of a decision carries the closed bound's gains and reward.
+    c.add_bound(bound(0, 0, 0.0, 0.0, HAND_TUNED))
+    c.add_state(0, 0.0, 0.0, 0.7)
+    c.add_state(400_000_000, 0.0, 0.0, 0.8)
+    c.add_bound(bound(0, 1, 0.5, 40.0, G1))
+    c.add_state(900_000_000, 0.0, 0.0, 0.6)
+    c.add_bound(bound(0, 2, 1.0, 20.0, G2, done=True))
+    c.add_bound(bound(1, 0, 0.0, 0.0, HAND_TUNED))  # sim time starts again at 0
+    c.add_state(0, 0.0, 0.0, 0.75)
+    c.add_state(400_000_000, 0.0, 0.0, 0.5)
+    c.add_bound(bound(1, 1, 0.6, 10.0, G2, done=True, fallen=True))
     d = c.data()
     assert d.bound_time == pytest.approx([0.0, 0.5, 1.0])  # episode 1 starts where episode 0 ended
     assert np.array_equal(d.bound_gains, [G1.as_array(), G2.as_array(), G2.as_array()])
     assert d.episode_returns == pytest.approx([60.0, 10.0]) and d.episode_fallen.tolist() == [False, True]
-    assert d.state_time == pytest.approx([0.0, 0.4, 0.9, 1.0, 1.4])
+    assert d.state_time == pytest.approx([0.0, 0.4, 0.9, 1.0, 1.4])  # episode 1 laid after episode 0
     apex_t, apex_z = apex_heights(d.state_time, d.height, d.bound_time)
     assert apex_t == pytest.approx([0.4, 0.9, 1.0]) and apex_z == pytest.approx([0.8, 0.6, 0.75])
 

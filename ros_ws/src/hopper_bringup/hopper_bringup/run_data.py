@@ -2,13 +2,12 @@
 bag (``hopper plot RUN_DIR``) and the live window (``hopper launch --plot``).
 
 Simulated time restarts at 0 with every episode; the pictures use run time instead: each episode is laid
-after the previous one (from the end time in its ``done`` bound message, or, for the state stream, from
-the stamp at which the time went back).
+after the previous one, from the end time in its ``done`` bound message. Q-values and states are placed in
+the episode of the last bound message seen (the simulation publishes an episode's first decision before its
+first state, and its end after its last state; a recording is read in that order).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -29,8 +28,6 @@ class RunCollector:
         self._states: list[tuple[float, float, float, float]] = []
         self._bound_offset = 0.0  # run time at which the current episode of the bound stream started
         self._episode: int | None = None
-        self._state_offset, self._last_state_s = 0.0, -math.inf
-        self._decision_offset, self._last_decision_s = 0.0, -math.inf
 
     def add_bound(self, bound: hi.BoundMessage) -> None:
         """A decision (or an episode's end): its message carries the gains and reward of the bound just closed."""
@@ -50,19 +47,11 @@ class RunCollector:
         self._bounds.append((self._bound_offset + t, bound.episode, np.full(3, np.nan)))
 
     def add_q_values(self, stamp_ns: int, table: np.ndarray) -> None:
-        t = stamp_ns * 1e-9
-        if t < self._last_decision_s:
-            self._decision_offset += self._last_decision_s
-        self._last_decision_s = t
         chosen = int(np.argmax(table[:, 4])) if table[:, 4].any() else int(np.argmax(table[:, 3]))
-        self._decisions.append((self._decision_offset + t, table[:, 3].copy(), chosen))
+        self._decisions.append((self._bound_offset + ns_to_seconds(stamp_ns), table[:, 3].copy(), chosen))
 
     def add_state(self, stamp_ns: int, roll: float, pitch: float, height: float) -> None:
-        t = stamp_ns * 1e-9
-        if t < self._last_state_s:
-            self._state_offset += self._last_state_s
-        self._last_state_s = t
-        self._states.append((self._state_offset + t, roll, pitch, height))
+        self._states.append((self._bound_offset + ns_to_seconds(stamp_ns), roll, pitch, height))
 
     def data(self) -> RunData:
         d = RunData()
