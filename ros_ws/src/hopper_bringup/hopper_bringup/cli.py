@@ -3,6 +3,7 @@
 ros2cli and launch cannot be installed from the PyPI wheels, so this command provides what a user needs:
 
     hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
+                  [--respawn]
     hopper demo [--hops N]                                (also leaves runs/<timestamp>/: bag, plots, summary)
     hopper run PACKAGE EXECUTABLE [ARGS...]
     hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
@@ -72,7 +73,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     try:
         if getattr(args, "record", None) is not None:
             return _launch_recording(args, live)
-        return Launcher(config, _node_args(args)).run(until=live.step if live else lambda: False)
+        return Launcher(config, _node_args(args), respawn=getattr(args, "respawn", False)).run(
+            until=live.step if live else lambda: False)
     finally:
         if live is not None:
             live.close()
@@ -89,7 +91,7 @@ def _launch_recording(args: argparse.Namespace, live: LivePlot | None = None) ->
     node_args = _node_args(args)
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
-    launcher = Launcher(config, node_args)
+    launcher = Launcher(config, node_args, respawn=getattr(args, "respawn", False))
     recorder = Recorder(path, unpause=not user_paused,
                         metadata={"config": str(config), "mode": args.mode or "", "episodes": str(args.episodes)})
     code = 1
@@ -279,6 +281,8 @@ def parser() -> argparse.ArgumentParser:
     launch.add_argument("--plot", action="store_true", help="a window with the gains and Q-values as they change "
                         "(needs a display)")
     launch.add_argument("--gui", action="store_true", help="the PyBullet GUI (needs a display; slow in lockstep)")
+    launch.add_argument("--respawn", action="store_true", help="restart a node that dies (reported with its exit "
+                        "code) instead of stopping the graph")
     launch.set_defaults(func=cmd_launch)
 
     demo = sub.add_parser("demo", help="launch headless, print a per-hop table from /hopper/bound, stop")

@@ -3,7 +3,10 @@
 What ``ros2 launch`` would do, for machines without the launch packages: each node runs its real
 executable (``<prefix>/lib/<package>/<executable>``, where ``ros2 run`` looks) with
 ``--ros-args --params-file CONFIG``. Ctrl-C or SIGTERM is forwarded to every node as SIGINT; a node still
-running after a grace period gets SIGTERM, then SIGKILL.
+running after a grace period gets SIGTERM, then SIGKILL. A node that dies (non-zero exit or a signal) is
+reported with its exit code and its last output; by default the graph then stops, with ``respawn`` the node is
+started again (after ``RESPAWN_DELAY_S``; a node that keeps dying within ``QUICK_DEATH_S`` of its start
+``MAX_QUICK_DEATHS`` times in a row, e.g. on a bad config, is given up and the graph stops).
 """
 
 from __future__ import annotations
@@ -21,6 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hopper_bringup.config import NODES
+
+RESPAWN_DELAY_S = 1.0
+QUICK_DEATH_S = 10.0
+MAX_QUICK_DEATHS = 3
 
 
 def find_executable(package: str, executable: str) -> Path:
@@ -56,6 +63,9 @@ class NodeProcess:
     command: list[str]
     process: subprocess.Popen
     tail: deque = field(default_factory=lambda: deque(maxlen=20))
+    started: float = field(default_factory=time.monotonic)
+    respawns: int = 0  # how many times this node was started again after dying
+    quick_deaths: int = 0  # deaths in a row within QUICK_DEATH_S of the start
 
 
 class Launcher:
@@ -63,8 +73,9 @@ class Launcher:
 
     def __init__(self, config: Path, node_args: dict[str, Sequence[str]] | None = None,
                  nodes: Sequence[str] = tuple(NODES), env: dict[str, str] | None = None,
-                 show: Callable[[str, str], bool] = lambda _node, _line: True) -> None:
+                 show: Callable[[str, str], bool] = lambda _node, _line: True, respawn: bool = False) -> None:
         self.config, self.node_args, self.nodes = config, node_args or {}, list(nodes)
+        self.respawn = respawn
         self.env = graph_environment(env)
         self.show = show
         self.procs: list[NodeProcess] = []
@@ -76,12 +87,22 @@ class Launcher:
             package, executable, _ = NODES[name]
             command = [str(find_executable(package, executable)), "--ros-args", "--params-file", str(self.config),
                        *self.node_args.get(name, ())]
-            process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                       stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
-                                       preexec_fn=_die_with_parent)
-            node = NodeProcess(name, command, process)
-            self.procs.append(node)
-            threading.Thread(target=self._pump, args=(node,), daemon=True).start()
+            self.procs.append(self._spawn(name, command))
+
+    def _spawn(self, name: str, command: list[str]) -> NodeProcess:
+        process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
+                                   preexec_fn=_die_with_parent)
+        node = NodeProcess(name, command, process)
+        threading.Thread(target=self._pump, args=(node,), daemon=True).start()
+        return node
+
+    def _restart(self, dead: NodeProcess) -> None:
+        """Start ``dead``'s command again in its place (its counters carried over)."""
+        quick = dead.quick_deaths + 1 if time.monotonic() - dead.started < QUICK_DEATH_S else 0
+        node = self._spawn(dead.name, dead.command)
+        node.respawns, node.quick_deaths = dead.respawns + 1, quick
+        self.procs[self.procs.index(dead)] = node
 
     def _pump(self, node: NodeProcess) -> None:
         assert node.process.stdout is not None
@@ -126,6 +147,12 @@ class Launcher:
             code = 0
             while not stop_requested.is_set() and not until():
                 exited = self.poll()
+                if exited is not None and self._should_respawn(exited):
+                    self._report_exit(exited, respawning=True)
+                    if stop_requested.wait(RESPAWN_DELAY_S):
+                        break
+                    self._restart(exited)
+                    continue
                 if exited is not None:
                     code = self._report_exit(exited)
                     break
@@ -136,13 +163,28 @@ class Launcher:
             for s, handler in previous.items():
                 signal.signal(s, handler)
 
-    def _report_exit(self, node: NodeProcess) -> int:
+    def _should_respawn(self, node: NodeProcess) -> bool:
+        """With respawn: a node that died (not one that finished), unless it keeps dying right after its start."""
+        if not self.respawn or node.process.returncode == 0:
+            return False
+        quick = time.monotonic() - node.started < QUICK_DEATH_S
+        return not (quick and node.quick_deaths + 1 >= MAX_QUICK_DEATHS)
+
+    def _report_exit(self, node: NodeProcess, respawning: bool = False) -> int:
         code = node.process.returncode
         if code == 0:
             print(f"[launch] {node.name} finished; stopping the graph", flush=True)
             return 0
         reason = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
-        print(f"[launch] {node.name} died ({reason}); stopping the graph. Its last output:", file=sys.stderr)
+        if respawning:
+            action = f"restarting it in {RESPAWN_DELAY_S:g} s (respawn {node.respawns + 1})"
+        elif self.respawn:
+            action = (f"it died {MAX_QUICK_DEATHS} times in a row within {QUICK_DEATH_S:g} s of its start; "
+                      "stopping the graph")
+        else:
+            action = "stopping the graph"
+        print(f"[launch] {node.name} died ({reason}); {action}. Its last output:", file=sys.stderr)
         for line in node.tail:
             print(f"[launch]   {line}", file=sys.stderr)
+        sys.stderr.flush()
         return code if code > 0 else 1

@@ -114,6 +114,7 @@ class SchedulerNode(Node):
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
         self._episode: int | None = None
+        self._bound_ns: int | None = None  # simulated time of the last /hopper/bound message
         self._since_checkpoint = 0
         self._published_stats = 0
         self._make_policy()
@@ -195,9 +196,13 @@ class SchedulerNode(Node):
         except ValueError as exc:
             self.log.warn("bad bound", f"ignored a /hopper/bound message: {exc}")
             return
-        if bound.episode != self._episode:
+        # a new episode: a new number, or simulated time going back under the same number (a restarted
+        # simulation counts its episodes from 0 again); an open bound of the previous one is dropped unlearned
+        went_back = self._bound_ns is not None and bound.time_ns < self._bound_ns
+        if bound.episode != self._episode or went_back:
             self._episode = bound.episode
             self.policy.begin_episode(bound.episode)
+        self._bound_ns = bound.time_ns
         if self.policy is self.learner and self.learner is not None:
             self._learn(self.learner, bound)
             return

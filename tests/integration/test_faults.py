@@ -1,0 +1,248 @@
+"""Faults on the live three-process graph (issue 6): a node killed with SIGKILL, a restarted simulation, --respawn.
+
+Every test runs the real executables on a reserved domain (graph_harness). A killed node makes the harness's
+``check_alive`` fail on purpose, so after a kill the tests wait with :func:`wait_for` and the observer's spin.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from hopper_core.online import q_digest
+from hopper_core.qfunction import RBFQFunction
+from hopper_ros import interfaces as hi
+
+from .graph_harness import HOPPER, clean_shared_memory, processes_with, reserved_domain, running_graph, wait_for
+from .graph_harness import write_config as write_graph_config
+from .test_learning_graph import NodeOutput
+
+pytestmark = pytest.mark.integration
+
+# a benign start (upright, no speed), the same every episode: the hand-tuned gains and their neighbours hop it
+CALM_START = {"conditions": "fixed", "ic_roll": 0.0, "ic_pitch": 0.0, "ic_drop_height": 0.2, "ic_vx": 0.0,
+              "ic_vy": 0.0}
+# every gains message the scheduler sends (the topic's own QoS keeps only the last one)
+ALL_GAINS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def counters(msg: DiagnosticArray) -> dict[str, int]:
+    """The simulation's counters from one /diagnostics message."""
+    return {kv.key: int(kv.value) for kv in msg.status[0].values}
+
+
+def kill9(process: subprocess.Popen) -> None:
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=10)
+
+
+def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_checkpoint(tmp_path):
+    checkpoint = tmp_path / "online_q.npz"
+    every = 5  # checkpoint_every_bounds: at most every - 1 decisions of learning are lost
+    overrides = {
+        "hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 200},
+        "q_scheduler": {"policy": "learning", "n_kernels": 10, "warmup_bounds": 20, "epsilon": 0.3, "seed": 4,
+                        "checkpoint_path": str(checkpoint), "checkpoint_every_bounds": every},
+    }
+    bounds: list[hi.BoundMessage] = []
+    gains: list[tuple] = []
+    stats: list[hi.SchedulerStatsMessage] = []
+    diagnostics: list[dict[str, int]] = []
+    with running_graph(overrides) as (graph, observer, _config):
+        node = observer.node
+        node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                 lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        node.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, lambda m: gains.append(hi.msg_to_gains(m)),
+                                 ALL_GAINS_QOS)
+        node.create_subscription(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC,
+                                 lambda m: stats.append(hi.SchedulerStatsMessage.from_msg(m)), hi.SCHEDULER_STATS_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.append(counters(m)), 10)
+        observer.start_sim()
+        # learning (warm-up over), a checkpoint written, and the kill placed 3 decisions after a checkpoint
+        observer.wait_for(lambda: checkpoint.exists() and any(not s.warming_up for s in stats)
+                          and len(gains) % every == every - 2, 90, "learning, a checkpoint, the decision to kill at")
+        scheduler = next(p for p in graph.launcher.procs if p.name == hi.SCHEDULER_NODE)
+        kill9(scheduler.process)
+        killed_at = time.monotonic()
+        assert scheduler.process.returncode == -signal.SIGKILL
+        wait_for(lambda: time.monotonic() - killed_at > 0.5, 2, "in-flight messages", observer.spin)
+        decided = len(gains)  # decisions of the killed scheduler (the sim waits for each one's answer)
+        last_gains = gains[-1][0]
+        saved = RBFQFunction.load(checkpoint)
+        saved_decisions = int(float(saved.settings["online_decisions"]))
+        saved_seen = int(float(saved.settings["online_episodes_seen"]))
+        saved_updates = int(float(saved.settings["online_total_updates"]))
+        lost = decided - saved_decisions
+        assert saved_decisions % every == 0 and 0 <= lost <= every - 1, (decided, saved_decisions)
+
+        # the outage: bounds keep coming (each decision waits gains_timeout_s), with the last gains, no fall
+        seen = len(bounds)
+        wait_for(lambda: sum(not b.done for b in bounds[seen:]) >= 4 and any(b.done for b in bounds[seen:]), 60,
+                 "four decisions and an episode end without a scheduler", observer.spin)
+        outage = bounds[seen:]
+        closed = [b for b in outage if b.bound > 0 or b.done]
+        assert closed and all(b.gains == last_gains for b in closed[1:]), [b.gains for b in closed]
+        assert not any(b.fallen for b in outage)
+        wait_for(lambda: diagnostics and diagnostics[-1]["gains_timeouts"] > 0, 30, "a gains timeout counted",
+                 observer.spin)
+        assert any("no gains from a scheduler" in line for line in graph.output)
+
+        restarted = NodeOutput(scheduler.command, graph.launcher.env)
+        try:
+            wait_for(lambda: restarted.find(r"resumed from checkpoint") is not None, 30, "the scheduler to resume",
+                     observer.spin)
+            resumed = restarted.find(r"Q_i digest (\w+), episodes_seen (\d+), updates (\d+)")
+            assert resumed is not None, restarted.lines
+            assert resumed.groups() == (q_digest(saved), str(saved_seen), str(saved_updates))
+            before_stats, before_gains = len(stats), len(gains)
+            wait_for(lambda: len(stats) >= before_stats + 2 and len(gains) > before_gains + 3, 60,
+                     "two episodes with the restarted scheduler", observer.spin)
+            first = stats[before_stats]
+            assert first.episodes_seen == saved_seen + 1 and not first.warming_up
+            assert first.total_bounds_learned >= saved_updates
+        finally:
+            code = restarted.stop()
+        assert code == 0 and restarted.find("saved checkpoint") is not None
+    final = RBFQFunction.load(checkpoint)
+    assert int(float(final.settings["online_decisions"])) > saved_decisions
+    assert int(float(final.settings["online_total_updates"])) > saved_updates
+
+
+def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resumes_with_a_new_one():
+    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.05}}
+    diagnostics: list[dict[str, int]] = []
+    with running_graph(overrides) as (graph, observer, _config):
+        observer.node.create_subscription(DiagnosticArray, "/diagnostics",
+                                          lambda m: diagnostics.append(counters(m)), 10)
+        observer.start_sim()
+        observer.wait_for(lambda: len(diagnostics) >= 2, 60, "two episodes")
+        assert diagnostics[-1]["command_timeouts"] == 0
+        controller = next(p for p in graph.launcher.procs if p.name == hi.CONTROLLER_NODE)
+        kill9(controller.process)
+        seen = len(diagnostics)
+        wait_for(lambda: len(diagnostics) > seen and diagnostics[-1]["command_timeouts"] >= 20, 60,
+                 "an episode with command timeouts", observer.spin)
+        during = diagnostics[-1]
+        assert any("applied the safe command" in line for line in graph.output)
+
+        restarted = NodeOutput(controller.command, graph.launcher.env)
+        try:
+            def a_clean_episode() -> bool:
+                after = diagnostics[seen + 1:]
+                return any(b["command_timeouts"] == a["command_timeouts"] and b["episodes"] == a["episodes"] + 1
+                           for a, b in itertools.pairwise(after))
+
+            wait_for(a_clean_episode, 60, "a whole episode without a command timeout", observer.spin)
+        finally:
+            code = restarted.stop()
+        assert code == 0
+        last = diagnostics[-1]
+        assert last["command_timeouts"] >= during["command_timeouts"] and last["ticks"] > during["ticks"]
+
+
+def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transition_spans_it():
+    overrides = {
+        "hopper_sim": {**CALM_START, "episodes": 0},
+        "q_scheduler": {"policy": "learning", "n_kernels": 3, "warmup_bounds": 3, "epsilon": 0.3, "seed": 1},
+    }
+    bounds: list[hi.BoundMessage] = []
+    stats: list[hi.SchedulerStatsMessage] = []
+    diagnostics: list[dict[str, int]] = []
+    with running_graph(overrides) as (graph, observer, _config):
+        node = observer.node
+        node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                 lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        node.create_subscription(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC,
+                                 lambda m: stats.append(hi.SchedulerStatsMessage.from_msg(m)), hi.SCHEDULER_STATS_QOS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.append(counters(m)), 10)
+        observer.start_sim()
+        # kill the simulation inside its episode 0, once learning has begun (warm-up: decisions 0-3)
+        observer.wait_for(lambda: sum(not b.done for b in bounds) >= 7, 60, "seven decisions of episode 0")
+        sim = next(p for p in graph.launcher.procs if p.name == hi.SIM_NODE)
+        kill9(sim.process)
+        deadline = time.monotonic() + 0.5
+        wait_for(lambda: time.monotonic() > deadline, 2, "in-flight messages", observer.spin)
+        old = list(bounds)
+        assert old and not any(b.done for b in old) and {b.episode for b in old} == {0}
+        assert not stats  # episode 0 has not ended for the scheduler
+
+        restarted = NodeOutput(sim.command, graph.launcher.env)
+        try:
+            observer.start_sim()
+            wait_for(lambda: len(stats) >= 2, 60, "the interrupted and the new episode 0 in the scheduler's stats",
+                     observer.spin)
+            wait_for(lambda: any(b.done for b in bounds[len(old):]) and diagnostics, 30,
+                     "the new episode 0 to end (bound and diagnostics)", observer.spin)
+        finally:
+            code = restarted.stop()
+        assert code == 0
+        new = bounds[len(old):]
+        new = new[:next(i for i, b in enumerate(new) if b.done) + 1]
+        assert new[0].episode == 0 and new[0].time_ns < old[-1].time_ns  # simulated time went back
+        interrupted, fresh = stats[0], stats[1]
+        # the interrupted episode ends when the new simulation's first bound arrives, with only its own bounds
+        decisions = sum(not b.done for b in old)
+        assert interrupted.episode == 0 and not interrupted.fallen
+        assert interrupted.bounds == decisions - 1
+        assert interrupted.total_reward == pytest.approx(sum(b.reward for b in old))
+        assert interrupted.bounds_learned == decisions - 1 - 3  # the first 3 transitions were the warm-up
+        # the new episode: its own bounds, one update per transition inside it, none across the restart
+        new_decisions = sum(not b.done for b in new)
+        fell = new[-1].fallen
+        assert fresh.episode == 0 and fresh.episodes_seen == interrupted.episodes_seen + 1
+        assert fresh.bounds == new_decisions  # new_decisions - 1 closed at a liftoff, the last at the end
+        assert fresh.total_reward == pytest.approx(sum(b.reward for b in new))
+        assert fresh.bounds_learned == new_decisions - 1 + int(fell)
+        assert fresh.total_bounds_learned == interrupted.total_bounds_learned + fresh.bounds_learned
+        # the controller took the new simulation's time going back as a new episode and answered every tick
+        assert diagnostics and diagnostics[-1]["episodes"] >= 1 and diagnostics[-1]["command_timeouts"] == 0
+
+
+def test_hopper_launch_respawn_restarts_a_killed_node_and_the_graph_goes_on(tmp_path):
+    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.1}}
+    with reserved_domain() as domain:
+        config = write_graph_config(tmp_path, overrides)
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        launch = NodeOutput([HOPPER, "launch", "--respawn", "--config", str(config)], env)
+        try:
+            def episodes_done() -> int:
+                return sum(bool(re.search(r"\[hopper_sim\s*\] .*episode \d+: total reward", line))
+                           for line in list(launch.lines))
+
+            wait_for(lambda: episodes_done() >= 2, 60, "two episodes")
+
+            def controllers() -> list[int]:
+                return [p for p in processes_with(str(config)) if "raibert_controller_node" in
+                        Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
+
+            (old,) = controllers()
+            os.kill(old, signal.SIGKILL)
+            wait_for(lambda: launch.find(r"raibert_controller died \(killed by signal 9\); restarting it") is not None,
+                     20, "the death to be reported")
+            wait_for(lambda: len(controllers()) == 1 and controllers()[0] != old, 20, "a new controller")
+            after = episodes_done()
+            wait_for(lambda: episodes_done() >= after + 2, 60, "two episodes with the respawned controller")
+            assert launch.process.poll() is None
+            os.killpg(launch.process.pid, signal.SIGINT)
+            assert launch.process.wait(timeout=30) == 0
+        finally:
+            launch.stop()
+            with contextlib.suppress(AssertionError):
+                wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
+            for pid in processes_with(str(config)):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+            clean_shared_memory()
+
