@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -210,33 +211,15 @@ def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transi
         assert diagnostics and diagnostics[-1]["episodes"] >= 1 and diagnostics[-1]["command_timeouts"] == 0
 
 
-def test_hopper_launch_respawn_restarts_a_killed_node_and_the_graph_goes_on(tmp_path):
-    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.1}}
+@contextlib.contextmanager
+def hopper_launch_respawn(directory: Path, overrides: dict) -> Iterator[tuple[NodeOutput, Path]]:
+    """`hopper launch --respawn` on a reserved domain, its output collected; nothing outlives the test."""
     with reserved_domain() as domain:
-        config = write_graph_config(tmp_path, overrides)
+        config = write_graph_config(directory, overrides)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         launch = NodeOutput([HOPPER, "launch", "--respawn", "--config", str(config)], env)
         try:
-            def episodes_done() -> int:
-                return sum(bool(re.search(r"\[hopper_sim\s*\] .*episode \d+: total reward", line))
-                           for line in list(launch.lines))
-
-            wait_for(lambda: episodes_done() >= 2, 60, "two episodes")
-
-            def controllers() -> list[int]:
-                return [p for p in processes_with(str(config)) if "raibert_controller_node" in
-                        Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
-
-            (old,) = controllers()
-            os.kill(old, signal.SIGKILL)
-            wait_for(lambda: launch.find(r"raibert_controller died \(killed by signal 9\); restarting it") is not None,
-                     20, "the death to be reported")
-            wait_for(lambda: len(controllers()) == 1 and controllers()[0] != old, 20, "a new controller")
-            after = episodes_done()
-            wait_for(lambda: episodes_done() >= after + 2, 60, "two episodes with the respawned controller")
-            assert launch.process.poll() is None
-            os.killpg(launch.process.pid, signal.SIGINT)
-            assert launch.process.wait(timeout=30) == 0
+            yield launch, config
         finally:
             launch.stop()
             with contextlib.suppress(AssertionError):
@@ -246,3 +229,38 @@ def test_hopper_launch_respawn_restarts_a_killed_node_and_the_graph_goes_on(tmp_
                     os.kill(pid, signal.SIGKILL)
             clean_shared_memory()
 
+
+def test_hopper_launch_respawn_restarts_a_killed_node_and_the_graph_goes_on(tmp_path):
+    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.1}}
+    with hopper_launch_respawn(tmp_path, overrides) as (launch, config):
+        def episodes_done() -> int:
+            return sum(bool(re.search(r"\[hopper_sim\s*\] .*episode \d+: total reward", line))
+                       for line in list(launch.lines))
+
+        wait_for(lambda: episodes_done() >= 2, 60, "two episodes")
+
+        def controllers() -> list[int]:
+            return sorted(set(processes_with(str(config))) & set(processes_with("raibert_controller_node")))
+
+        (old,) = controllers()
+        os.kill(old, signal.SIGKILL)
+        wait_for(lambda: launch.find(r"raibert_controller died \(killed by signal 9\); restarting it") is not None,
+                 20, "the death to be reported")
+        wait_for(lambda: len(controllers()) == 1 and controllers()[0] != old, 20, "a new controller")
+        after = episodes_done()
+        wait_for(lambda: episodes_done() >= after + 2, 60, "two episodes with the respawned controller")
+        assert launch.process.poll() is None
+        os.killpg(launch.process.pid, signal.SIGINT)
+        assert launch.process.wait(timeout=30) == 0
+
+
+def test_hopper_launch_respawn_gives_up_on_a_node_that_keeps_dying_at_start(tmp_path):
+    missing = tmp_path / "no_such_q.npz"  # the scheduler refuses to start without it: exit code 2, every time
+    overrides = {"q_scheduler": {"policy": "learning", "initial_q_file": str(missing)}}
+    with hopper_launch_respawn(tmp_path, overrides) as (launch, config):
+        assert launch.process.wait(timeout=90) == 2
+    deaths = [line for line in launch.lines if line.startswith("[launch] q_scheduler died (exit code 2)")]
+    assert len(deaths) == 3, launch.lines
+    assert all("restarting it" in line for line in deaths[:2])
+    assert "3 times in a row" in deaths[2] and "stopping the graph" in deaths[2]
+    assert not processes_with(str(config))
