@@ -21,6 +21,7 @@ acts from the next physics step and stays for every later episode, as wear would
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -33,6 +34,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -193,7 +195,7 @@ class SimNode(Node):
                                             hi.STATE_QOS)
         self._command_poller = SubscriptionPoller(self, [commands])
         self._serviced_at = time.monotonic()
-        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS)
+        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_SUBSCRIPTION_QOS)
         self.create_service(Trigger, hi.RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, hi.PAUSE_SERVICE, self._on_pause)
 
@@ -262,6 +264,19 @@ class SimNode(Node):
             episode += 1
         self._publish_diagnostics()
         self.get_logger().info(f"done: {self.counts}")
+        self._flush_publishers()
+
+    def _flush_publishers(self, timeout_s: float = 2.0) -> None:
+        """Before the process ends, wait until every reliable subscriber has acknowledged what was sent: an
+        exit right after the last publish can otherwise lose the tail (the last /hopper/bound, the episode's
+        end) for a reader that handles the writer's disappearance first."""
+        deadline = time.monotonic() + timeout_s
+        for publisher in self.publishers:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                break
+            with contextlib.suppress(Exception):  # best effort: a reader that went away acknowledges nothing
+                publisher.wait_for_all_acked(Duration(seconds=remaining))
 
     def _wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
         """Wait until a controller (and, with wait_for_scheduler, a scheduler) is connected to every topic."""
