@@ -153,6 +153,40 @@ def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resume
         assert last["command_timeouts"] >= during["command_timeouts"] and last["ticks"] > during["ticks"]
 
 
+def test_controller_killed_in_realtime_every_tick_is_late_and_counted_until_a_new_one_answers():
+    overrides = {"hopper_sim": {**CALM_START, "mode": "realtime", "episodes": 0, "max_steps": 60},
+                 "raibert_controller": {"wait_for_gains": False}}
+    diagnostics: list[dict[str, int]] = []
+    with running_graph(overrides) as (graph, observer, _config):
+        observer.node.create_subscription(DiagnosticArray, "/diagnostics",
+                                          lambda m: diagnostics.append(counters(m)), 10)
+        observer.start_sim()
+        observer.wait_for(lambda: len(diagnostics) >= 2, 60, "two episodes")
+        controller = next(p for p in graph.launcher.procs if p.name == hi.CONTROLLER_NODE)
+        kill9(controller.process)
+
+        def late_per_episode(since: int) -> list[tuple[int, int]]:
+            """(late ticks, ticks) of each whole episode reported since diagnostics[since]."""
+            after = diagnostics[since:]
+            return [(b["late_ticks"] - a["late_ticks"], b["ticks"] - a["ticks"]) for a, b in itertools.pairwise(after)
+                    if b["episodes"] == a["episodes"] + 1]
+
+        seen = len(diagnostics)
+        # a whole episode with no controller: every tick late, counted, the previous command reused
+        wait_for(lambda: any(late == ticks > 0 for late, ticks in late_per_episode(seen)), 30,
+                 "an episode of late ticks", observer.spin)
+        assert any("was late: reused the previous" in line for line in graph.output)
+        restarted = NodeOutput(controller.command, graph.launcher.env)
+        try:
+            seen = len(diagnostics)
+            # most ticks answered in time again (a few late ones are this shared machine's scheduling)
+            wait_for(lambda: any(late < ticks / 4 for late, ticks in late_per_episode(seen)), 60,
+                     "an episode answered by the new controller", observer.spin)
+        finally:
+            code = restarted.stop()
+        assert code == 0
+
+
 def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transition_spans_it():
     overrides = {
         "hopper_sim": {**CALM_START, "episodes": 0},
