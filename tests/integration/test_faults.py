@@ -18,9 +18,11 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.srv import GetParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from hopper_core.gains import Gains
 from hopper_core.online import q_digest
 from hopper_core.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
@@ -42,6 +44,15 @@ ALL_GAINS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=Histo
 def counters(msg: DiagnosticArray) -> dict[str, int]:
     """The simulation's counters from one /diagnostics message."""
     return {kv.key: int(kv.value) for kv in msg.status[0].values}
+
+
+def controller_gains(observer) -> Gains:
+    """The gains in force in the controller: its k_foot, kp_att, kd_att parameters (one GetParameters call)."""
+    client = observer.node.create_client(GetParameters, f"/{hi.CONTROLLER_NODE}/get_parameters")
+    wait_for(client.service_is_ready, 20, "the controller's parameter service", observer.spin)
+    future = client.call_async(GetParameters.Request(names=["k_foot", "kp_att", "kd_att"]))
+    wait_for(future.done, 20, "the controller's parameters", observer.spin)
+    return Gains(*(v.double_value for v in future.result().values))
 
 
 def kill9(process: subprocess.Popen) -> None:
@@ -96,6 +107,7 @@ def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_c
         closed = [b for b in outage if b.bound > 0 or b.done]
         assert closed and all(b.gains == last_gains for b in closed[1:]), [b.gains for b in closed]
         assert not any(b.fallen for b in outage)
+        assert controller_gains(observer) == last_gains  # the controller's live parameters: the last valid gains
         wait_for(lambda: diagnostics and diagnostics[-1]["gains_timeouts"] > 0, 30, "a gains timeout counted",
                  observer.spin)
         assert any("no gains from a scheduler" in line for line in graph.output)
