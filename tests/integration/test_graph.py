@@ -222,7 +222,7 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
         finally:
             observer.close()
         assert launch.returncode == 0, output
-        assert "Traceback" not in output
+        assert "Traceback" not in output, output[-4000:]
         for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
             assert f"[{node}" in output  # output is prefixed with the node's name
         wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
