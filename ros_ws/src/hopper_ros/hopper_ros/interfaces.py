@@ -56,6 +56,15 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=R
 GAINS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """/hopper/gains: latched, so a controller that starts late gets the gains in force."""
+GAINS_SUBSCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/hopper/gains as the sim and controller read it: the same, with room for more than one message.
+
+A reader's history is shared by every writer of the (keyless) topic: with depth 1, a message from another
+publisher (a person, or garbage) arriving together with the scheduler's gains can displace them, and the
+bound then runs with the previous gains (a gains timeout). Depth is not part of QoS matching, and a late
+reader still gets only each writer's latched last message.
+"""
 BOUND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/hopper/bound: one per bound; a learner must see every transition."""
@@ -122,7 +131,7 @@ def read_labelled_vector(
     stamp = None
     if offset == 1:
         if data[0] < 0 or data[0] != math.floor(data[0]):
-            raise LayoutError(f"stamp must be whole non-negative nanoseconds, got {data[0]!r}")
+            raise LayoutError(f"stamp must be whole non-negative nanoseconds, got {float(data[0])!r}")
         stamp = int(data[0])
     return stamp, data[offset:]
 

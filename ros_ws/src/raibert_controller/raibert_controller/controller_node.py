@@ -71,7 +71,7 @@ class ControllerNode(Node):
         self.poller = SubscriptionPoller(self, [
             self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS),
             self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS),
-            self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_QOS),
+            self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_SUBSCRIPTION_QOS),
         ])
         self.get_logger().info(f"ready; gains {self.controller.gains}; waiting for /joint_states")
 
