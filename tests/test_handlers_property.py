@@ -19,8 +19,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_bringup.config import ConfigError, load_config
-from hopper_core.gains import GAIN_NAMES, GAIN_RANGES, Gains
+from hopper_core.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
 from hopper_core.model import JOINT_NAMES
+from hopper_core.qfunction import QFileError, RBFQFunction
 from hopper_core.types import JointCommand, Observation
 from hopper_ros import interfaces as hi
 from hopper_sim.sim_node import _stamp_or_none
@@ -205,3 +206,59 @@ def test_a_non_string_parameter_name_is_a_config_error(tmp_path):
     path.write_text("hopper_sim:\n  ros__parameters:\n    0: null\n    wingspan: 3\n")
     with pytest.raises(ConfigError, match="unknown parameter"):
         load_config(path)
+
+
+def _good_q_arrays(tmp_path_factory) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(40, 6))
+    actions = HAND_TUNED.as_array() + rng.normal(scale=[0.02, 3.0, 0.05], size=(40, 3))
+    q = RBFQFunction.fit(states, actions, n_kernels=5, seed=0)
+    q.settings = {"gamma": 0.9}
+    path = q.save(tmp_path_factory.mktemp("q") / "good.npz")
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+ARRAYS = st.sampled_from([np.array(99), np.array("abc"), np.array([1.0, 2.0]), np.zeros((0,)), np.zeros((5, 9)),
+                          np.full(9, np.nan), np.array([["x"]]), np.array(True), np.zeros((2, 2, 2)),
+                          np.array(["a", "b", "c"]), np.array([1, 2, 3], dtype=np.int8)])
+
+
+@pytest.fixture(scope="module")
+def good_q_arrays(tmp_path_factory) -> dict[str, np.ndarray]:
+    return _good_q_arrays(tmp_path_factory)
+
+
+@pytest.mark.xfail(strict=True, raises=(TypeError, ValueError),
+                   reason="bug in hopper_core/qfunction.py RBFQFunction.load (not a file of this change): a version "
+                          "that is not a scalar int (np.array('abc'), np.array([1., 2.])), a 0-d settings_keys, or "
+                          "settings_keys and settings_values of different lengths raise TypeError/ValueError instead "
+                          "of QFileError, so the scheduler does not move such a checkpoint aside: a ValueError stops "
+                          "it at start (one line, exit 2), a TypeError with a traceback")
+@settings(PROPERTY, report_multiple_bugs=False)
+@given(st.data())
+def test_a_damaged_q_function_file_gives_a_q_file_error(tmp_path_factory, good_q_arrays, data):
+    """A checkpoint or initial_q_file with any one array replaced or removed: loaded, or a QFileError (which the
+    scheduler reports in one line, moving a bad checkpoint aside); never another exception."""
+    arrays = dict(good_q_arrays)
+    for _ in range(data.draw(st.integers(1, 2))):
+        key = data.draw(st.sampled_from(sorted(arrays)))
+        if data.draw(st.booleans()):
+            del arrays[key]
+        else:
+            arrays[key] = data.draw(ARRAYS)
+    path = tmp_path_factory.mktemp("q") / "damaged.npz"
+    np.savez(path, **arrays)
+    try:
+        q = RBFQFunction.load(path)
+    except QFileError as exc:
+        assert str(exc).startswith(str(path))
+        return
+    assert isinstance(q, RBFQFunction)
+
+
+def test_a_pickled_object_in_a_q_function_file_is_refused_not_loaded(tmp_path, good_q_arrays):
+    path = tmp_path / "pickled.npz"
+    np.savez(path, **{**good_q_arrays, "weights": np.array([{"evil": 1}, None], dtype=object)})
+    with pytest.raises(QFileError, match=r"not a readable \.npz file.*allow_pickle=False"):
+        RBFQFunction.load(path)
