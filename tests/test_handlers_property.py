@@ -160,8 +160,6 @@ def test_state_messages_give_an_observation_or_a_layout_error(pair):
 
 
 YAML_SCALARS = st.none() | st.booleans() | st.integers() | FLOATS | st.text(max_size=8)
-# parameter names are strings here: a non-string one (``0: null``) makes load_config raise TypeError, a known bug
-# in hopper_bringup/config.py (not a file of this change), pinned by the strict xfail below
 PARAM_NAMES = st.sampled_from(["mode", "episodes", "k_foot", "policy", "joints", "use_sim_time", "wingspan"]) \
     | st.text(max_size=8)
 YAML_VALUES = st.recursive(YAML_SCALARS, lambda inner: st.lists(inner, max_size=3)
@@ -198,9 +196,6 @@ def test_load_config_returns_a_checked_config_or_a_config_error(tmp_path_factory
     assert isinstance(config, dict) and set(config) <= set(hi.NODE_NAMES)
 
 
-@pytest.mark.xfail(strict=True, raises=TypeError,
-                   reason="bug: load_config sorts unknown parameter names, which fails for a non-string name; "
-                          "hopper launch then shows a traceback instead of one line (hopper_bringup/config.py)")
 def test_a_non_string_parameter_name_is_a_config_error(tmp_path):
     path = tmp_path / "hopper.yaml"
     path.write_text("hopper_sim:\n  ros__parameters:\n    0: null\n    wingspan: 3\n")
@@ -229,12 +224,6 @@ def good_q_arrays(tmp_path_factory) -> dict[str, np.ndarray]:
     return _good_q_arrays(tmp_path_factory)
 
 
-@pytest.mark.xfail(strict=True, raises=(TypeError, ValueError),
-                   reason="bug in hopper_core/qfunction.py RBFQFunction.load (not a file of this change): a version "
-                          "that is not a scalar int (np.array('abc'), np.array([1., 2.])), a 0-d settings_keys, or "
-                          "settings_keys and settings_values of different lengths raise TypeError/ValueError instead "
-                          "of QFileError, so the scheduler does not move such a checkpoint aside: a ValueError stops "
-                          "it at start (one line, exit 2), a TypeError with a traceback")
 @settings(PROPERTY, report_multiple_bugs=False)
 @given(st.data())
 def test_a_damaged_q_function_file_gives_a_q_file_error(tmp_path_factory, good_q_arrays, data):

@@ -276,8 +276,11 @@ class RBFQFunction:
         missing = required - set(data)
         if missing:
             raise QFileError(f"{path}: missing {', '.join(sorted(missing))}")
-        if int(data["version"]) != FORMAT_VERSION:
-            raise QFileError(f"{path}: format version {int(data['version'])}, this code reads {FORMAT_VERSION}")
+        version = data["version"]
+        if version.shape != () or version.dtype.kind not in "iu":
+            raise QFileError(f"{path}: the format version must be one integer, got {version!r}")
+        if int(version) != FORMAT_VERSION:
+            raise QFileError(f"{path}: format version {int(version)}, this code reads {FORMAT_VERSION}")
         n, dim = data["centres"].shape if data["centres"].ndim == 2 else (0, 0)
         shapes_ok = (dim == STATE_DIM + ACTION_DIM and data["mean"].shape == (dim,) and data["scale"].shape == (dim,)
                      and data["weights"].shape == (n,) and data["candidates"].ndim == 2
@@ -287,10 +290,14 @@ class RBFQFunction:
                              f"{data['weights'].shape}, candidates {data['candidates'].shape})")
         if not all(np.all(np.isfinite(data[k])) for k in ("mean", "scale", "centres", "weights", "candidates")):
             raise QFileError(f"{path}: non-finite values")
-        settings = dict(zip(data.get("settings_keys", np.array([], str)).tolist(),
-                            data.get("settings_values", np.array([], str)).tolist(), strict=True))
+        keys, values = (data.get(k, np.array([], str)) for k in ("settings_keys", "settings_values"))
+        if keys.ndim != 1 or values.ndim != 1 or len(keys) != len(values):
+            raise QFileError(f"{path}: settings_keys {keys.shape} and settings_values {values.shape} do not pair up")
+        settings = dict(zip(keys.tolist(), values.tolist(), strict=True))
+        if data["sigma2"].shape != () or data["kernel_norm"].shape != ():
+            raise QFileError(f"{path}: sigma2 and kernel_norm must be single values")
         try:
             return cls(data["mean"], data["scale"], data["centres"], data["weights"].astype(float),
                        data["candidates"], float(data["sigma2"]), str(data["kernel_norm"]), settings)
-        except ValueError as exc:
+        except (TypeError, ValueError) as exc:  # e.g. a sigma2 that is text, or a kernel_norm of another name
             raise QFileError(f"{path}: {exc}") from None
