@@ -123,6 +123,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         code = 2
     except RuntimeError:
         # rclpy can fail to take a message while Ctrl-C shuts the context down; that is a shutdown, not a crash
+        # (the context may need a moment to report it)
+        deadline = time.monotonic() + 0.5
+        while rclpy.ok() and time.monotonic() < deadline:
+            time.sleep(0.01)
         if rclpy.ok():
             raise
     finally:
@@ -220,8 +224,22 @@ class SubscriptionPoller:
         delivered = False
         for sub in self._subs:
             if sub.handle.pointer in ready:
-                delivered |= self._take(sub)
+                try:
+                    delivered |= self._take(sub)
+                except RuntimeError:
+                    if self._shutting_down():  # a take that fails while Ctrl-C shuts rclpy down is the shutdown
+                        raise ExternalShutdownException() from None
+                    raise
         return delivered
+
+    def _shutting_down(self, within_s: float = 0.5) -> bool:
+        """True if the context stops being ok within ``within_s`` (a Ctrl-C is being handled)."""
+        deadline = time.monotonic() + within_s
+        while self._context.ok():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
 
     def destroy(self) -> None:
         self._sigint.destroy()
