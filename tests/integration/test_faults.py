@@ -134,7 +134,7 @@ def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_c
 
 
 def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resumes_with_a_new_one():
-    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.05}}
+    overrides = {"hopper_sim": {**CALM_START, "episodes": 0, "max_steps": 60, "command_timeout_s": 0.25}}
     diagnostics: list[dict[str, int]] = []
     with running_graph(overrides) as (graph, observer, _config):
         observer.node.create_subscription(DiagnosticArray, "/diagnostics",
@@ -165,8 +165,9 @@ def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resume
         assert last["command_timeouts"] >= during["command_timeouts"] and last["ticks"] > during["ticks"]
 
 
-def test_controller_killed_in_realtime_every_tick_is_late_and_counted_until_a_new_one_answers():
-    overrides = {"hopper_sim": {**CALM_START, "mode": "realtime", "episodes": 0, "max_steps": 60},
+def test_controller_killed_in_realtime_ticks_are_late_then_get_the_safe_command_until_a_new_one_answers():
+    overrides = {"hopper_sim": {**CALM_START, "mode": "realtime", "episodes": 0, "max_steps": 60,
+                                "command_timeout_s": 0.1},
                  "raibert_controller": {"wait_for_gains": False}}
     diagnostics: list[dict[str, int]] = []
     with running_graph(overrides) as (graph, observer, _config):
@@ -178,21 +179,22 @@ def test_controller_killed_in_realtime_every_tick_is_late_and_counted_until_a_ne
         kill9(controller.process)
 
         def late_per_episode(since: int) -> list[tuple[int, int]]:
-            """(late ticks, ticks) of each whole episode reported since diagnostics[since]."""
+            """(late ticks, command timeouts, ticks) of each whole episode reported since diagnostics[since]."""
             after = diagnostics[since:]
-            return [(b["late_ticks"] - a["late_ticks"], b["ticks"] - a["ticks"]) for a, b in itertools.pairwise(after)
-                    if b["episodes"] == a["episodes"] + 1]
+            return [tuple(b[k] - a[k] for k in ("late_ticks", "command_timeouts", "ticks"))
+                    for a, b in itertools.pairwise(after) if b["episodes"] == a["episodes"] + 1]
 
         seen = len(diagnostics)
-        # a whole episode with no controller: every tick late, counted, the previous command reused
-        wait_for(lambda: any(late == ticks > 0 for late, ticks in late_per_episode(seen)), 30,
-                 "an episode of late ticks", observer.spin)
-        assert any("was late: reused the previous" in line for line in graph.output)
+        # a whole episode with no controller: every tick late and counted; once no command has come for
+        # command_timeout_s, each gets the safe command (counted as a command timeout), not the last command
+        wait_for(lambda: any(late == timeouts == ticks > 0 for late, timeouts, ticks in late_per_episode(seen)), 30,
+                 "an episode of late ticks given the safe command", observer.spin)
+        assert any("applied the safe command" in line for line in graph.output)
         restarted = NodeOutput(controller.command, graph.launcher.env)
         try:
             seen = len(diagnostics)
             # most ticks answered in time again (a few late ones are this shared machine's scheduling)
-            wait_for(lambda: any(late < ticks / 4 for late, ticks in late_per_episode(seen)), 60,
+            wait_for(lambda: any(late < ticks / 4 for late, _, ticks in late_per_episode(seen)), 60,
                      "an episode answered by the new controller", observer.spin)
         finally:
             code = restarted.stop()

@@ -68,8 +68,9 @@ PARAMS = [
               choices=("lockstep", "realtime")),
     ParamSpec("control_rate_hz", 200.0, "control ticks per simulated second (physics stays at 1 kHz); "
               "must divide 1000 and be a multiple of 100", 200.0, 1000.0, read_only=True),
-    ParamSpec("command_timeout_s", 1.0, "lockstep: wall time to wait for a tick's command before the safe "
-              "command", 0.001, 60.0),
+    ParamSpec("command_timeout_s", 1.0, "wall time without a command before the safe command is applied "
+              "(lockstep: waited per tick; realtime: since the last command, late ticks before that reuse it)",
+              0.001, 60.0),
     ParamSpec("gains_timeout_s", 0.5, "lockstep: wall time to wait for the scheduler's gains at a decision",
               0.0, 60.0),
     ParamSpec("wait_for_scheduler", True, "lockstep: wait for the scheduler's gains at each decision"),
@@ -183,6 +184,7 @@ class SimNode(Node):
                        "gains_timeouts": 0, "episodes": 0, "falls": 0}
         self._commands: dict[int, JointCommand] = {}
         self._last_command = SAFE_COMMAND
+        self._last_command_at = time.monotonic()
         self._reset_requested = False
         self._paused = bool(self.values["start_paused"])
         self._now_ns = 0
@@ -191,11 +193,12 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
         self.bound_pub = self.create_publisher(Float64MultiArray, hi.BOUND_TOPIC, hi.BOUND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        commands = self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command,
-                                            hi.STATE_QOS)
-        self._command_poller = SubscriptionPoller(self, [commands])
+        self.commands_sub = self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command,
+                                                     hi.STATE_QOS)
+        self._command_poller = SubscriptionPoller(self, [self.commands_sub])
         self._serviced_at = time.monotonic()
-        self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_SUBSCRIPTION_QOS)
+        self.gains_sub = self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains,
+                                                  hi.GAINS_SUBSCRIPTION_QOS)
         self.create_service(Trigger, hi.RESET_SERVICE, self._on_reset)
         self.create_service(SetBool, hi.PAUSE_SERVICE, self._on_pause)
 
@@ -279,14 +282,18 @@ class SimNode(Node):
                 publisher.wait_for_all_acked(Duration(seconds=remaining))
 
     def _wait_for_peers(self, executor: SingleThreadedExecutor) -> None:
-        """Wait until a controller (and, with wait_for_scheduler, a scheduler) is connected to every topic."""
+        """Wait until a controller (and, with wait_for_scheduler, a scheduler) is matched on every topic.
+
+        Matched endpoints, not the graph's lists: a peer appears in the graph (``count_subscribers``) before
+        DDS has matched its reader to this writer, and a state published in between is lost, so the first
+        tick would time out."""
         peers = "a controller" + (" and a scheduler" if self.values["wait_for_scheduler"] else "")
 
         def ready() -> bool:
-            controller = (self.count_subscribers(hi.JOINT_STATES_TOPIC) > 0
-                          and self.count_subscribers(hi.ODOM_TOPIC) > 0
-                          and self.count_publishers(hi.JOINT_COMMANDS_TOPIC) > 0)
-            scheduler = (self.count_subscribers(hi.BOUND_TOPIC) > 0 and self.count_publishers(hi.GAINS_TOPIC) > 0)
+            controller = (self.joints_pub.get_subscription_count() > 0
+                          and self.odom_pub.get_subscription_count() > 0
+                          and self.commands_sub.get_publisher_count() > 0)
+            scheduler = self.bound_pub.get_subscription_count() > 0 and self.gains_sub.get_publisher_count() > 0
             return controller and (scheduler or not self.values["wait_for_scheduler"])
 
         timeout = self.values["peer_timeout_s"] or math.inf
@@ -313,6 +320,7 @@ class SimNode(Node):
         run = Episode(self.sim, ic, self.config)
         self.schedule.restart(0)
         self._commands.clear()
+        self._last_command = SAFE_COMMAND  # a new episode never reuses the last command of the previous one
         self._reset_requested = False
         lockstep = self.values["mode"] == "lockstep"
         period = 1.0 / self.config.control_rate_hz
@@ -359,7 +367,7 @@ class SimNode(Node):
             reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
             gains=closed.gains if closed else self.schedule.current, fallen=False, done=False,
         ).to_msg())
-        waiting = lockstep and self.values["wait_for_scheduler"] and self.count_publishers(hi.GAINS_TOPIC) > 0
+        waiting = lockstep and self.values["wait_for_scheduler"] and self.gains_sub.get_publisher_count() > 0
         if waiting and not self._spin_until(executor, lambda: self.schedule.has_gains_for(decision.time_ns),
                                             self.values["gains_timeout_s"]):
             self.counts["gains_timeouts"] += 1
@@ -382,9 +390,17 @@ class SimNode(Node):
         return SAFE_COMMAND
 
     def _await_command_realtime(self, executor: SingleThreadedExecutor, ns: int, deadline: float) -> JointCommand:
+        """A late tick reuses the previous command; once no command has come for ``command_timeout_s`` of wall
+        time (the controller is gone), every late tick gets the safe command instead, as in lockstep."""
         if self._poll_commands(executor, ns, deadline):
             return self._take_command(ns)
         self.counts["late_ticks"] += 1
+        silent_s = time.monotonic() - self._last_command_at
+        if silent_s >= self.values["command_timeout_s"]:
+            self.counts["command_timeouts"] += 1
+            self.log.warn("command timeout", f"no command for {silent_s:.2f} s (command_timeout_s = "
+                                             f"{self.values['command_timeout_s']} s): applied the safe command")
+            return SAFE_COMMAND
         self.log.warn("late tick", f"the command for the tick at {ns * 1e-9:.3f} s was late: reused the previous")
         return self._last_command
 
@@ -393,6 +409,7 @@ class SimNode(Node):
         for stale in [t for t in self._commands if t <= ns]:
             del self._commands[stale]
         self._last_command = command
+        self._last_command_at = time.monotonic()
         return command
 
     def _poll_commands(self, executor: SingleThreadedExecutor, ns: int, deadline: float) -> bool:
