@@ -141,7 +141,8 @@ def state_pairs(draw) -> tuple[JointState, Odometry]:
     joints.velocity = draw(st.lists(FLOATS, max_size=5))
     odom = Odometry()
     p, q = odom.pose.pose.position, odom.pose.pose.orientation
-    p.x, p.y, p.z, q.x, q.y, q.z, q.w = (draw(FLOATS) for _ in range(7))
+    p.x, p.y, p.z = (draw(FLOATS) for _ in range(3))
+    q.x, q.y, q.z, q.w = draw(st.just((0.0, 0.0, 0.0, 1.0)) | st.tuples(*[FLOATS] * 4))
     lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
     lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (draw(FLOATS) for _ in range(6))
     return joints, odom
@@ -157,6 +158,8 @@ def test_state_messages_give_an_observation_or_a_layout_error(pair):
         assert str(exc)
         return
     assert isinstance(obs, Observation) and obs.joint_positions.shape == (3,)
+    assert all(np.all(np.isfinite(v)) for v in (obs.position, obs.orientation, obs.linear_velocity,
+                                                obs.angular_velocity, obs.joint_positions, obs.joint_velocities))
 
 
 YAML_SCALARS = st.none() | st.booleans() | st.integers() | FLOATS | st.text(max_size=8)

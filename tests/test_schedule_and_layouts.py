@@ -1,6 +1,7 @@
 """Which gains are in force when they arrive as messages, and the labelled message layouts."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -100,6 +101,23 @@ def test_state_messages_carry_the_observation_exactly():
                   "joint_velocities"):
         assert np.array_equal(getattr(back, field), getattr(obs, field)), field
     assert back.time == 1.25
+
+
+@pytest.mark.parametrize("spoil, problem", [
+    (lambda j, o: setattr(o.pose.pose.position, "z", math.nan), "non-finite value(s) in position"),
+    (lambda j, o: setattr(o.twist.twist.angular, "x", math.inf), "non-finite value(s) in angular_velocity"),
+    (lambda j, o: setattr(j, "velocity", [0.0, math.nan, 0.0]), "non-finite value(s) in joint_velocities"),
+    (lambda j, o: setattr(o.pose.pose.orientation, "w", 0.0), "not a unit quaternion"),
+    (lambda j, o: setattr(j, "name", ["hip_pitch", "hip_roll", "leg"]), "differ from"),
+])
+def test_a_bad_state_is_refused_naming_the_problem(spoil, problem):
+    obs = Observation(time=0.5, position=np.array([0.0, 0.0, 0.8]), orientation=np.array([0.0, 0.0, 0.0, 1.0]),
+                      linear_velocity=np.zeros(3), angular_velocity=np.zeros(3), joint_positions=np.zeros(3),
+                      joint_velocities=np.zeros(3))
+    joints, odom = hi.observation_to_msgs(obs, 500_000_000)
+    spoil(joints, odom)
+    with pytest.raises(hi.LayoutError, match=re.escape(problem)):
+        hi.msgs_to_observation(joints, odom)
 
 
 def test_bound_message_round_trip():

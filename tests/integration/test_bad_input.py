@@ -30,7 +30,7 @@ from hopper_core.initial_conditions import InitialCondition
 from hopper_core.model import JOINT_NAMES
 from hopper_core.params import DEFAULT_PARAMS
 from hopper_core.sim import HopperSim
-from hopper_core.types import SAFE_COMMAND
+from hopper_core.types import SAFE_COMMAND, JointCommand, Observation
 from hopper_ros import interfaces as hi
 
 from .graph_harness import HOPPER, Graph, Observer, running_graph
@@ -288,3 +288,48 @@ def test_bad_joint_commands_are_rejected_and_the_safe_command_applies():
     finally:
         sim.close()
     assert checked == n
+
+
+def test_bad_states_are_ignored_by_the_controller_and_it_answers_the_next_good_one():
+    """The controller alone; the test plays the sim. A state pair with NaN, inf, a zero quaternion or the joints
+    in the wrong order gets no command and a warning naming the problem; the good states around them are
+    answered, each with a finite command stamped with its tick."""
+    overrides = {"raibert_controller": {"wait_for_gains": False}}
+    with running_graph(overrides, nodes=("raibert_controller",)) as (graph, observer, _):
+        node = observer.node
+        joints_pub = node.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
+        odom_pub = node.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
+        answers: dict[int, JointCommand] = {}
+
+        def on_command(msg: Float64MultiArray) -> None:
+            ns, command = hi.msg_to_command(msg)
+            answers[ns] = command
+
+        commands = node.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, on_command, hi.STATE_QOS)
+        observer.wait_for(lambda: joints_pub.get_subscription_count() > 0 and odom_pub.get_subscription_count() > 0
+                          and commands.get_publisher_count() > 0, 30, "the controller's topics matched")
+        spoilers = {
+            "position": lambda j, o: setattr(o.pose.pose.position, "z", math.nan),
+            "angular_velocity": lambda j, o: setattr(o.twist.twist.angular, "y", math.inf),
+            "unit quaternion": lambda j, o: setattr(o.pose.pose.orientation, "w", 0.0),
+            "names": lambda j, o: setattr(j, "name", ["leg", "hip_roll", "hip_pitch"]),
+        }
+        obs = Observation(time=0.0, position=np.array([0.0, 0.0, 0.9]), orientation=np.array([0.0, 0.0, 0.0, 1.0]),
+                          linear_velocity=np.zeros(3), angular_velocity=np.zeros(3), joint_positions=np.zeros(3),
+                          joint_velocities=np.zeros(3))
+        good, bad = [], []
+        for i, spoil in enumerate([None, *spoilers.values(), None]):
+            ns = (i + 1) * 5_000_000
+            joints, odom = hi.observation_to_msgs(obs, ns)
+            if spoil is not None:
+                spoil(joints, odom)
+            (bad if spoil else good).append(ns)
+            joints_pub.publish(joints)
+            odom_pub.publish(odom)
+        observer.wait_for(lambda: set(good) <= set(answers), 30, "answers to the good states")
+        # the controller handles pairs in stamp order: once the last good one is answered, the bad ones are past
+        log = "\n".join(graph.output)
+    assert not set(bad) & set(answers), sorted(answers)
+    assert all(np.all(np.isfinite(c.as_array())) for c in answers.values())
+    assert re.search(r"ignored a state at 10000000 ns: non-finite value\(s\) in position", log), log[-2000:]
+    assert "Traceback" not in log

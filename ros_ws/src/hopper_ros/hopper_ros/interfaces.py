@@ -212,15 +212,21 @@ def msgs_to_observation(joints: JointState, odom: Odometry) -> Observation:
         raise LayoutError("joint_states needs 3 positions and 3 velocities")
     p, q = odom.pose.pose.position, odom.pose.pose.orientation
     lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
-    return Observation(
-        time=ns_to_seconds(ns_of(joints.header.stamp)),
-        position=np.array([p.x, p.y, p.z]),
-        orientation=np.array([q.x, q.y, q.z, q.w]),
-        linear_velocity=np.array([lin.x, lin.y, lin.z]),
-        angular_velocity=np.array([ang.x, ang.y, ang.z]),
-        joint_positions=np.array(joints.position, dtype=float),
-        joint_velocities=np.array(joints.velocity, dtype=float),
-    )
+    fields = {
+        "position": np.array([p.x, p.y, p.z]),
+        "orientation": np.array([q.x, q.y, q.z, q.w]),
+        "linear_velocity": np.array([lin.x, lin.y, lin.z]),
+        "angular_velocity": np.array([ang.x, ang.y, ang.z]),
+        "joint_positions": np.array(joints.position, dtype=float),
+        "joint_velocities": np.array(joints.velocity, dtype=float),
+    }
+    bad = [name for name, value in fields.items() if not np.all(np.isfinite(value))]
+    if bad:  # a controller must never compute a command from NaN or inf
+        raise LayoutError(f"non-finite value(s) in {', '.join(bad)}")
+    norm = float(np.linalg.norm(fields["orientation"]))
+    if abs(norm - 1.0) > 1e-3:
+        raise LayoutError(f"odom orientation is not a unit quaternion (norm {norm:.6g})")
+    return Observation(time=ns_to_seconds(ns_of(joints.header.stamp)), **fields)
 
 
 # --- bound ---
