@@ -2,6 +2,7 @@
 and a short run through real episodes."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from hopper_core.online import (
     capped_alpha,
     epsilon_at,
     epsilon_greedy,
+    learning_paths_problem,
     td_target,
     td_update,
 )
@@ -237,3 +239,30 @@ def test_a_short_run_through_real_episodes_learns_without_nan():
     assert learned and all(math.isfinite(s.mean_abs_td_error) for s in learned if s.updates)
     assert np.all(np.isfinite(learner.q.weights)) and np.any(learner.q.weights != 0)
     assert [s.episode for s in learner.history] == list(range(8))
+
+
+def test_learning_paths_are_checked_before_anything_is_learned(tmp_path):
+    q_file = tmp_path / "batch_q.npz"
+    q_file.write_bytes(b"x")
+    (tmp_path / "a_dir.npz").mkdir()
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        cases = {
+            ("", ""): None,
+            (str(tmp_path / "new" / "deeper" / "q.npz"), str(q_file)): None,  # parents are made when saving
+            ("", str(tmp_path / "missing.npz")): "is not an existing file",
+            ("", str(tmp_path)): "is not an existing file",
+            (str(tmp_path / "q.pkl"), ""): "must end in .npz",
+            (str(tmp_path / "a_dir.npz"), ""): "is not a regular file",
+            (str(q_file), str(q_file)): "are the same file",
+        }
+        if os.geteuid() != 0:  # root may write anywhere
+            cases[(str(locked / "q.npz"), "")] = "cannot write in"
+        for (checkpoint, initial), problem in cases.items():
+            found = learning_paths_problem(checkpoint, initial)
+            assert (found is None) if problem is None else (found is not None and problem in found), (
+                checkpoint, initial, found)
+    finally:
+        locked.chmod(0o700)

@@ -24,6 +24,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_bringup.graph_tools import describe_value
+from hopper_bringup.launcher import find_executable
 from hopper_core.episode import Episode, EpisodeConfig
 from hopper_core.gains import GAIN_NAMES, HAND_TUNED, Gains
 from hopper_core.initial_conditions import InitialCondition
@@ -33,7 +34,7 @@ from hopper_core.sim import HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand, Observation
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, Graph, Observer, running_graph
+from .graph_harness import HOPPER, Graph, Observer, reserved_domain, running_graph
 
 pytestmark = pytest.mark.integration
 
@@ -333,3 +334,19 @@ def test_bad_states_are_ignored_by_the_controller_and_it_answers_the_next_good_o
     assert all(np.all(np.isfinite(c.as_array())) for c in answers.values())
     assert re.search(r"ignored a state at 10000000 ns: non-finite value\(s\) in position", log), log[-2000:]
     assert "Traceback" not in log
+
+
+@pytest.mark.parametrize("params, problem", [
+    (["-p", "checkpoint_path:={tmp}/online_q.pkl"], "must end in .npz"),
+    (["-p", "checkpoint_path:={tmp}"], "must end in .npz"),
+    (["-p", "initial_q_file:={tmp}/no_such_q.npz"], "is not an existing file"),
+])
+def test_a_bad_learning_path_stops_the_scheduler_at_start_with_one_line(tmp_path, params, problem):
+    scheduler = str(find_executable("q_scheduler", "q_scheduler_node"))
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        args = [scheduler, "--ros-args", "-p", "policy:=learning", *(p.format(tmp=tmp_path) for p in params)]
+        run = subprocess.run(args, env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip().count("\n") == 0 and problem in run.stderr, run.stderr
+    assert list(tmp_path.iterdir()) == []  # nothing written

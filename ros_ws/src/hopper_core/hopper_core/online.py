@@ -62,6 +62,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -170,6 +171,30 @@ def q_digest(q: RBFQFunction) -> str:
 
 
 # --- configuration and statistics ---
+def learning_paths_problem(checkpoint_path: str, initial_q_file: str) -> str | None:
+    """Why the learner's file paths cannot work, or None; checked at start so a typo fails in one line
+    instead of hours later when the first checkpoint is due. Empty means unused."""
+    if initial_q_file:
+        initial = Path(initial_q_file).expanduser()
+        if not initial.is_file():
+            return f"initial_q_file {initial_q_file!r} is not an existing file"
+    if not checkpoint_path:
+        return None
+    checkpoint = Path(checkpoint_path).expanduser()
+    if checkpoint.suffix != ".npz":
+        return f"checkpoint_path {checkpoint_path!r} must end in .npz"
+    if checkpoint.exists() and not checkpoint.is_file():
+        return f"checkpoint_path {checkpoint_path!r} exists and is not a regular file"
+    if initial_q_file and checkpoint.exists() and checkpoint.samefile(Path(initial_q_file).expanduser()):
+        return "checkpoint_path and initial_q_file are the same file: a checkpoint would overwrite the initial Q"
+    ancestor = checkpoint.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"checkpoint_path {checkpoint_path!r}: cannot write in {str(ancestor)!r}"
+    return None
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Every hyperparameter of the online learner, with the defaults chosen for it (module docstring)."""

@@ -31,7 +31,14 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.online import ALGORITHMS, EpisodeStats, LearnerConfig, OnlineLearner, q_digest
+from hopper_core.online import (
+    ALGORITHMS,
+    EpisodeStats,
+    LearnerConfig,
+    OnlineLearner,
+    learning_paths_problem,
+    q_digest,
+)
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
 from hopper_core.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
@@ -111,6 +118,9 @@ class SchedulerNode(Node):
         super().__init__(hi.SCHEDULER_NODE)
         prefer_sim_time(self)
         self.values = declare_parameters(self, PARAMS, _check)
+        # read-only, so checked once here (a file deleted later must not block every parameter set)
+        if problem := learning_paths_problem(self.values["checkpoint_path"], self.values["initial_q_file"]):
+            raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
         self._episode: int | None = None
