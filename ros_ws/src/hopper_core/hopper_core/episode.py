@@ -12,6 +12,7 @@ state, adds up the reward of each bound and reports falls.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -244,6 +245,10 @@ class Episode:
                              bounds=self.tracker.records, fall_time=self.fall_time, trajectory=trajectory)
 
 
+TickHook = Callable[[Episode, Tick, Gains], None]
+"""A per-tick observer for :func:`run_episode`: the episode, the tick, and the gains in force for it."""
+
+
 def run_episode(
     ic: InitialCondition,
     policy: GainsPolicy,
@@ -251,11 +256,14 @@ def run_episode(
     sim: HopperSim | None = None,
     episode: int = 0,
     record: bool = False,
+    on_tick: TickHook | None = None,
 ) -> EpisodeResult:
     """Run one episode from ``ic``; the policy picks the gains at release and at every liftoff.
 
     Pass ``sim`` to reuse a simulation (it is reset here); otherwise one is made and closed. With
     ``record``, the true state at every reward step is kept in :attr:`EpisodeResult.trajectory`.
+    ``on_tick`` is called at every control tick once its gains are decided, before its command is applied, so
+    an observer (the GIF renderer) sees each tick's world without a second copy of this loop.
     """
     config = config if config is not None else EpisodeConfig()
     own_sim = sim is None
@@ -271,6 +279,8 @@ def run_episode(
                 gains = policy.choose(tick.decision.state, tick.decision.bound)
                 controller.set_gains(gains)
                 run.decide(gains)
+            if on_tick is not None:
+                on_tick(run, tick, controller.gains)
             command, _ = controller.step(tick.observation)
             run.apply(command)
         policy.end_bound(run.final)

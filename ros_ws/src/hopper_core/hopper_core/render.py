@@ -1,7 +1,7 @@
 """Headless rendering of one episode to an animated GIF (``hopper render``).
 
 Why: to see what a gain schedule does (a fall, a rocking recovery, a drift) without a display. The episode
-runs exactly as :func:`hopper_core.episode.run_episode` runs it (same Episode, controller and policy hooks);
+is :func:`hopper_core.episode.run_episode` itself, its per-tick hook taking the frames (one loop to keep);
 a frame is taken every ``1 / fps`` simulated seconds with PyBullet's CPU TinyRenderer
 (:meth:`hopper_core.sim.HopperSim.camera_image`), from a camera that follows the body over the ground (its
 height stays fixed, so hops show as the robot rising and falling over the checker). Each frame is stamped
@@ -24,8 +24,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from hopper_core.controller import RaibertController
-from hopper_core.episode import Episode, EpisodeConfig, EpisodeResult
+from hopper_core.episode import Episode, EpisodeConfig, EpisodeResult, Tick, run_episode
 from hopper_core.gains import HAND_TUNED, Gains
 from hopper_core.initial_conditions import InitialCondition, test_set
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy
@@ -79,44 +78,46 @@ def render_episode(out: str | Path, seconds: float = 5.0, condition: InitialCond
                            max_steps=steps, reward_lambda=config.reward_lambda)
     condition = condition if condition is not None else test_set()[0]
     policy = policy if policy is not None else FixedGainsPolicy(HAND_TUNED)
-    n_frames, every = round(seconds * fps), round(ticks_per_frame)
-    frames: list[Image.Image] = []
     sim = HopperSim(config.robot)
     try:
-        run = Episode(sim, condition, config)
-        controller = RaibertController(config.controller)
-        policy.begin_episode(0)
-        gains = HAND_TUNED
-        tick_index = 0
-        while len(frames) < n_frames or not run.done:  # the episode always runs to its end (its reward)
-            tick = run.next_tick()
-            if tick is None:  # fell: keep the world going with the safe command for the rest of the frames
-                if tick_index % every == 0:
-                    frames.append(_frame(sim, width, height, camera, gains, fallen=run.fallen))
-                sim.command(SAFE_COMMAND)
-                sim.step(config.substeps)
-                tick_index += 1
-                continue
-            if tick.closed is not None:
-                policy.end_bound(tick.closed)
-            if tick.decision is not None:
-                gains = policy.choose(tick.decision.state, tick.decision.bound)
-                controller.set_gains(gains)
-                run.decide(gains)
-            if tick_index % every == 0 and len(frames) < n_frames:
-                frames.append(_frame(sim, width, height, camera, gains, fallen=False))
-            command, _ = controller.step(tick.observation)
-            run.apply(command)
-            tick_index += 1
-        policy.end_bound(run.final)
-        result = run.result()
+        camera_man = _FrameTaker(sim, round(seconds * fps), round(ticks_per_frame), (width, height), camera)
+        result = run_episode(condition, policy, config, sim=sim, on_tick=camera_man.on_tick)  # runs to its end
+        while not camera_man.full:  # fell: keep the world going with the safe command for the rest of the frames
+            camera_man.tick(fallen=result.fallen)
+            sim.command(SAFE_COMMAND)
+            sim.step(config.substeps)
     finally:
         sim.close()
+    frames = camera_man.frames
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 / fps), loop=0,
                    optimize=False, disposal=1)
     return RenderResult(path=path, frames=len(frames), fps=fps, episode=result, size=(width, height))
+
+
+class _FrameTaker:
+    """Counts control ticks and takes a frame every ``every`` of them until it has ``n_frames``."""
+
+    def __init__(self, sim: HopperSim, n_frames: int, every: int, size: tuple[int, int], camera: Camera) -> None:
+        self.sim, self.n_frames, self.every, self.size, self.camera = sim, n_frames, every, size, camera
+        self.frames: list[Image.Image] = []
+        self.ticks = 0
+        self.gains = HAND_TUNED  # the gains in force, for the stamp
+
+    @property
+    def full(self) -> bool:
+        return len(self.frames) >= self.n_frames
+
+    def on_tick(self, run: Episode, tick: Tick, gains: Gains) -> None:
+        """The :func:`run_episode` hook: the world at this tick, before its command."""
+        self.gains = gains
+        self.tick(fallen=False)
+
+    def tick(self, fallen: bool) -> None:
+        if self.ticks % self.every == 0 and not self.full:
+            self.frames.append(_frame(self.sim, *self.size, self.camera, self.gains, fallen=fallen))
+        self.ticks += 1
 
 
 def _frame(sim: HopperSim, width: int, height: int, camera: Camera, gains: Gains, fallen: bool) -> Image.Image:

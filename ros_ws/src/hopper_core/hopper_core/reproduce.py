@@ -22,7 +22,6 @@ and paired per-case comparisons against the hand-tuned and the best fixed gains.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import inspect
@@ -37,6 +36,7 @@ import numpy as np
 
 from hopper_core.batch import TRANSITION_FIELDS, Transitions, batch_pass, fitted_q_iteration, transitions_from_episodes
 from hopper_core.evaluation import Evaluation, evaluate_deterministic, evaluate_many, run_episodes
+from hopper_core.experiment_cli import at_least_one, experiment_config, experiment_parser, run_and_show
 from hopper_core.gains import HAND_TUNED
 from hopper_core.initial_conditions import SET_SPEED_SD, TRAIN_SEED, sample_initial_conditions, test_set
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, GreedyQPolicy, RandomGainsPolicy
@@ -342,28 +342,19 @@ def _write_figures(out_dir: Path, seeds: list[dict], hand: Evaluation, totals: d
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hopper reproduce", description="Reproduce the report's batch "
-                                     "Q-learning experiments with baselines and confidence intervals.")
-    parser.add_argument("--out", type=Path, default=Path("results/reproduce"), help="run folder for the outputs")
-    parser.add_argument("--cache", type=Path, default=Path("results/cache"),
-                        help="cache of simulated data and per-seed results (content-keyed)")
+    parser = experiment_parser("hopper reproduce", "Reproduce the report's batch Q-learning experiments with "
+                               "baselines and confidence intervals.", Path("results/reproduce"),
+                               out_help="run folder for the outputs",
+                               cache_help="cache of simulated data and per-seed results (content-keyed)",
+                               seeds_help="number of training seeds (default 5)",
+                               workers_help="worker processes (0 = one per core)")
     parser.add_argument("--no-cache", action="store_true", help="simulate everything again")
-    parser.add_argument("--seeds", type=int, default=None, help="number of training seeds (default 5)")
     parser.add_argument("--episodes", type=int, default=None, help="training episodes per seed (default 1000)")
-    parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
-    parser.add_argument("--workers", type=int, default=0, help="worker processes (0 = one per core)")
     args = parser.parse_args(argv)
-    config = ReproduceConfig.quick() if args.quick else ReproduceConfig()
-    if args.seeds is not None:
-        if args.seeds < 1:
-            parser.error("--seeds must be >= 1")
-        config = replace(config, seeds=tuple(range(args.seeds)))
-    if args.episodes is not None:
-        if args.episodes < 1:
-            parser.error("--episodes must be >= 1")
+    config = experiment_config(parser, args, ReproduceConfig)
+    if at_least_one(parser, "--episodes", args.episodes) is not None:
         config = replace(config, n_episodes=args.episodes)
-    summary = run(config, args.out, None if args.no_cache else args.cache, args.workers)
-    print((args.out / "results.md").read_text())
+    summary = run_and_show(run, config, args, None if args.no_cache else args.cache)
     print(f"wrote {args.out}/summary.json, results.md, results.csv, per_case.csv, fig2_exp1.png, fig3_exp2.png "
           f"({summary['wall_s']:.0f} s)")
     return 0

@@ -22,7 +22,6 @@ it), and 5 seeds x 4 methods x 250 episodes through the graph would take hours o
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
@@ -36,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.episode import EpisodeConfig, run_episode
+from hopper_core.experiment_cli import experiment_config, experiment_parser, run_and_show
 from hopper_core.initial_conditions import SET_SPEED_SD, sample_initial_conditions
 from hopper_core.online import LearnerConfig, OnlineLearner
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
@@ -256,22 +256,12 @@ def run(config: WearConfig, out_dir: Path, cache: Path | None, workers: int = 0)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="hopper wear", description="Adaptation under wear: fixed, frozen "
-                                     "batch-learned and online-learning gain schedules before and after wear.")
-    parser.add_argument("--out", type=Path, default=Path("results/wear"))
-    parser.add_argument("--cache", type=Path, default=Path("results/cache"),
-                        help="the reproduce cache (the frozen schedule's training data)")
-    parser.add_argument("--seeds", type=int, default=None, help="number of seeds (default 5)")
-    parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
-    parser.add_argument("--workers", type=int, default=0)
+    parser = experiment_parser("hopper wear", "Adaptation under wear: fixed, frozen batch-learned and "
+                               "online-learning gain schedules before and after wear.", Path("results/wear"),
+                               cache_help="the reproduce cache (the frozen schedule's training data)",
+                               seeds_help="number of seeds (default 5)")
     args = parser.parse_args(argv)
-    config = WearConfig.quick() if args.quick else WearConfig()
-    if args.seeds is not None:
-        if args.seeds < 1:
-            parser.error("--seeds must be >= 1")
-        config = replace(config, seeds=tuple(range(args.seeds)))
-    run(config, args.out, args.cache, args.workers)
-    print((args.out / "results.md").read_text())
+    run_and_show(run, experiment_config(parser, args, WearConfig), args, args.cache)
     return 0
 
 

@@ -1,0 +1,60 @@
+"""The command line shared by the seeded batch experiments (``hopper reproduce``, ``hopper wear``).
+
+Why: both run an experiment config into a run folder with a data cache, a ``--quick`` variant, a seed count
+and worker processes; one place keeps those options spelled, checked and reported alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Protocol, Self, TypeVar
+
+
+class ExperimentConfig(Protocol):
+    """A frozen dataclass of an experiment's settings with a ``seeds`` field and a small ``quick()`` variant."""
+
+    seeds: tuple[int, ...]
+
+    @classmethod
+    def quick(cls) -> Self: ...
+
+
+C = TypeVar("C", bound=ExperimentConfig)
+
+
+def experiment_parser(prog: str, description: str, out: Path, *, out_help: str | None = None,
+                      cache_help: str, seeds_help: str, workers_help: str | None = None) -> argparse.ArgumentParser:
+    """A parser with ``--out``, ``--cache``, ``--seeds``, ``--quick`` and ``--workers``; add the rest after."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("--out", type=Path, default=out, help=out_help)
+    parser.add_argument("--cache", type=Path, default=Path("results/cache"), help=cache_help)
+    parser.add_argument("--seeds", type=int, default=None, help=seeds_help)
+    parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
+    parser.add_argument("--workers", type=int, default=0, help=workers_help)
+    return parser
+
+
+def at_least_one(parser: argparse.ArgumentParser, option: str, value: int | None) -> int | None:
+    """``value`` unless it is below 1, which exits with a usage error (code 2) naming ``option``."""
+    if value is not None and value < 1:
+        parser.error(f"{option} must be >= 1")
+    return value
+
+
+def experiment_config(parser: argparse.ArgumentParser, args: argparse.Namespace, config_cls: type[C]) -> C:
+    """The default or ``--quick`` config, its seeds 0 .. N-1 with ``--seeds N``."""
+    config = config_cls.quick() if args.quick else config_cls()
+    if at_least_one(parser, "--seeds", args.seeds) is not None:
+        config = replace(config, seeds=tuple(range(args.seeds)))
+    return config
+
+
+def run_and_show(run: Callable[[C, Path, Path | None, int], dict[str, Any]], config: C, args: argparse.Namespace,
+                 cache: Path | None) -> dict[str, Any]:
+    """Run the experiment into ``--out`` and print its ``results.md``; returns the run's summary."""
+    summary = run(config, args.out, cache, args.workers)
+    print((args.out / "results.md").read_text())
+    return summary
