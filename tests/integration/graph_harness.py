@@ -12,12 +12,15 @@ from __future__ import annotations
 import contextlib
 import os
 import random
+import re
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -159,6 +162,40 @@ def running_graph(overrides: dict[str, dict[str, Any]] | None = None,
             clean_shared_memory()
 
 
+class NodeOutput:
+    """A node process started by the test, its output lines collected by a thread."""
+
+    def __init__(self, command: list[str], env: dict[str, str]) -> None:
+        self.lines: list[str] = []
+        self.process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def find(self, pattern: str) -> re.Match | None:
+        return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
+
+    def stop(self, first: signal.Signals = signal.SIGINT) -> int:
+        """``first`` (Ctrl-C by default) to the process group, SIGKILL if it lingers; returns the exit code."""
+        for sig, wait in ((first, 10.0), (signal.SIGKILL, 5.0)):
+            if self.process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(self.process.pid, sig)
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.process.wait(timeout=wait)
+        return self.process.returncode
+
+
+def fastdds_segments() -> set[str]:
+    """The Fast DDS shared-memory segments in /dev/shm, without the per-port descriptors (``fastrtps_port*``),
+    which Fast DDS keeps on purpose for reuse; a segment of a participant that is gone is a leak."""
+    return {p.name for p in Path("/dev/shm").glob("fastrtps_*") if not p.name.startswith("fastrtps_port")}
+
+
 def clean_shared_memory() -> None:
     """Remove Fast DDS shared-memory segments of processes that are gone."""
     tool = VENV_BIN / "fastdds"
@@ -182,29 +219,41 @@ def processes_with(text: str) -> list[int]:
 HOPPER = str(VENV_BIN / "hopper")
 
 
+def launch_env(domain: int, unset: Sequence[str] = ()) -> dict[str, str]:
+    """The environment a test gives the graph: its reserved domain, DDS on this host, ``unset`` removed."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    for name in unset:
+        env.pop(name, None)
+    return env
+
+
+def reap(config: Path) -> None:
+    """After a launch: wait for the nodes started with ``config`` to go, kill stragglers, clean shared memory."""
+    with contextlib.suppress(AssertionError):
+        wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
+    for pid in processes_with(str(config)):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    clean_shared_memory()
+
+
 @contextlib.contextmanager
-def hopper_launch(directory: Path, overrides: dict[str, dict[str, Any]], quiet: bool = False
-                  ) -> Iterator[tuple[subprocess.Popen, Path, int]]:
-    """`hopper launch` as a user runs it, on a reserved domain; yields (process, config, domain).
+def hopper_launch(directory: Path, overrides: dict[str, dict[str, Any]], *args: str, quiet: bool = False,
+                  unset_env: Sequence[str] = ()) -> Iterator[tuple[subprocess.Popen, Path, int]]:
+    """`hopper launch --config C ARGS` as a user runs it, on a reserved domain; yields (process, config, domain).
 
     On the way out a launcher still running is killed; its nodes follow it (PR_SET_PDEATHSIG), and any
     straggler is killed too, so nothing outlives the test.
     """
     with reserved_domain() as domain:
         config = write_config(directory, overrides)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         output = subprocess.DEVNULL if quiet else subprocess.PIPE
-        launch = subprocess.Popen([HOPPER, "launch", "--config", str(config)], env=env, stdout=output,
-                                  stderr=subprocess.STDOUT, text=True)
+        launch = subprocess.Popen([HOPPER, "launch", "--config", str(config), *args], env=launch_env(domain, unset_env),
+                                  stdout=output, stderr=subprocess.STDOUT, text=True)
         try:
             yield launch, config, domain
         finally:
             if launch.poll() is None:
                 launch.kill()
                 launch.wait(timeout=10)
-            with contextlib.suppress(AssertionError):
-                wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
-            for pid in processes_with(str(config)):
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, 9)
-            clean_shared_memory()
+            reap(config)

@@ -27,9 +27,17 @@ from hopper_core.online import q_digest
 from hopper_core.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, clean_shared_memory, processes_with, reserved_domain, running_graph, wait_for
+from .graph_harness import (
+    HOPPER,
+    NodeOutput,
+    launch_env,
+    processes_with,
+    reap,
+    reserved_domain,
+    running_graph,
+    wait_for,
+)
 from .graph_harness import write_config as write_graph_config
-from .test_learning_graph import NodeOutput
 
 pytestmark = pytest.mark.integration
 
@@ -264,18 +272,12 @@ def hopper_launch_respawn(directory: Path, overrides: dict) -> Iterator[tuple[No
     """`hopper launch --respawn` on a reserved domain, its output collected; nothing outlives the test."""
     with reserved_domain() as domain:
         config = write_graph_config(directory, overrides)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        launch = NodeOutput([HOPPER, "launch", "--respawn", "--config", str(config)], env)
+        launch = NodeOutput([HOPPER, "launch", "--respawn", "--config", str(config)], launch_env(domain))
         try:
             yield launch, config
         finally:
             launch.stop()
-            with contextlib.suppress(AssertionError):
-                wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
-            for pid in processes_with(str(config)):
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGKILL)
-            clean_shared_memory()
+            reap(config)
 
 
 def test_hopper_launch_respawn_restarts_a_killed_node_and_the_graph_goes_on(tmp_path):

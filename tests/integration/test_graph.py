@@ -26,7 +26,9 @@ from hopper_ros import interfaces as hi
 
 from .graph_harness import (
     HOPPER,
+    NodeOutput,
     Observer,
+    fastdds_segments,
     hopper_launch,
     processes_with,
     reserved_domain,
@@ -207,8 +209,10 @@ def test_bad_config_is_refused_with_one_line(tmp_path):
     assert broken.returncode == 2 and "not valid YAML" in broken.stderr
 
 
-def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])
+def test_hopper_launch_stopped_exits_cleanly_and_leaves_no_process_or_shared_memory(tmp_path, stop):
     clock: list[int] = []
+    segments_before = fastdds_segments()
     with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}) as (launch, config, domain):
         observer = Observer(domain)
         try:
@@ -217,7 +221,7 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
             observer.wait_for(lambda: len(clock) > 20, 60, "the launched graph to run")
             nodes = set(processes_with(str(config))) - {launch.pid}
             assert len(nodes) == 3  # the three nodes, each its own process
-            launch.send_signal(signal.SIGINT)
+            launch.send_signal(stop)
             output, _ = launch.communicate(timeout=30)
         finally:
             observer.close()
@@ -226,6 +230,41 @@ def test_hopper_launch_ctrl_c_exits_cleanly_and_leaves_no_process(tmp_path):
         for node in ("hopper_sim", "raibert_controller", "q_scheduler"):
             assert f"[{node}" in output  # output is prefixed with the node's name
         wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
+        # every participant (three nodes, the observer) released its shared memory: nothing for `fastdds shm clean`
+        assert fastdds_segments() - segments_before == set()
+
+
+@pytest.mark.parametrize("package, executable", [("hopper_sim", "hopper_sim_node"),
+                                                 ("raibert_controller", "raibert_controller_node"),
+                                                 ("q_scheduler", "q_scheduler_node")])
+def test_a_lone_node_stops_cleanly_on_sigterm_and_leaves_no_shared_memory(tmp_path, package, executable):
+    segments_before = fastdds_segments()
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        config = write_config(tmp_path, {})
+        node = NodeOutput([str(find_executable(package, executable)), "--ros-args", "--params-file", str(config)],
+                          env)
+        try:
+            wait_for(lambda: node.find(r"waiting for") is not None, 60, f"{executable} to wait for its peers")
+        finally:
+            code = node.stop(signal.SIGTERM)
+    assert code == 0, node.lines
+    assert not any("Traceback" in line for line in node.lines), node.lines
+    assert fastdds_segments() - segments_before == set()
+
+
+def node_environment(pid: int) -> dict[str, str]:
+    entries = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(e.decode(errors="replace").split("=", 1) for e in entries if b"=" in e)
+
+
+def test_hopper_launch_keeps_dds_on_this_host_unless_told_otherwise(tmp_path):
+    with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}, quiet=True,
+                       unset_env=["ROS_AUTOMATIC_DISCOVERY_RANGE"]) as (launch, config, domain):
+        wait_for(lambda: len(set(processes_with(str(config))) - {launch.pid}) == 3, 60, "the three nodes")
+        environments = [node_environment(pid) for pid in set(processes_with(str(config))) - {launch.pid}]
+    assert [e.get("ROS_AUTOMATIC_DISCOVERY_RANGE") for e in environments] == ["LOCALHOST"] * 3
+    assert [e.get("ROS_DOMAIN_ID") for e in environments] == [str(domain)] * 3
 
 
 def test_killing_the_launcher_takes_its_nodes_down(tmp_path):

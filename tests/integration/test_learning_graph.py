@@ -6,48 +6,21 @@ import contextlib
 import os
 import re
 import signal
-import subprocess
-import threading
 
 import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
+from hopper_bringup.launcher import find_executable
+from hopper_core.gains import HAND_TUNED
 from hopper_core.online import q_digest
 from hopper_core.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
 
-from .graph_harness import Observer, running_graph, wait_for
+from .graph_harness import NodeOutput, Observer, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
-
-
-class NodeOutput:
-    """A node process started by the test, its output lines collected by a thread."""
-
-    def __init__(self, command: list[str], env: dict[str, str]) -> None:
-        self.lines: list[str] = []
-        self.process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
-        threading.Thread(target=self._pump, daemon=True).start()
-
-    def _pump(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def find(self, pattern: str) -> re.Match | None:
-        return next((m for line in list(self.lines) if (m := re.search(pattern, line))), None)
-
-    def stop(self) -> int:
-        for sig, wait in ((signal.SIGINT, 10.0), (signal.SIGKILL, 5.0)):
-            if self.process.poll() is None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(self.process.pid, sig)
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    self.process.wait(timeout=wait)
-        return self.process.returncode
 
 
 def set_paused(observer: Observer, paused: bool) -> None:
@@ -160,3 +133,23 @@ def test_a_corrupt_checkpoint_is_moved_aside_and_learning_starts_over(tmp_path):
     aside = list(tmp_path.glob("online_q.npz.corrupt-*"))
     assert len(aside) == 1 and aside[0].read_bytes() == b"garbage, not an npz"  # kept, not overwritten
     assert RBFQFunction.load(checkpoint).n_kernels == 10
+
+
+def test_sigterm_of_a_learning_scheduler_writes_its_checkpoint_and_exits_cleanly(tmp_path):
+    """SIGTERM (what a service manager or `docker stop` sends) saves the learner like Ctrl-C does."""
+    rng = np.random.default_rng(0)
+    initial = RBFQFunction.fit(rng.normal(size=(60, 6)), HAND_TUNED.as_array() + rng.normal(
+        scale=[0.02, 3.0, 0.05], size=(60, 3)), n_kernels=8, seed=0).save(tmp_path / "batch_q.npz")
+    checkpoint = tmp_path / "run" / "online_q.npz"
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        scheduler = NodeOutput([str(find_executable("q_scheduler", "q_scheduler_node")), "--ros-args", "-p",
+                                "policy:=learning", "-p", f"initial_q_file:={initial}", "-p",
+                                f"checkpoint_path:={checkpoint}"], env)
+        try:
+            wait_for(lambda: scheduler.find(r"waiting for /hopper/bound") is not None, 60, "the scheduler to start")
+        finally:
+            code = scheduler.stop(signal.SIGTERM)
+    assert code == 0 and not any("Traceback" in line for line in scheduler.lines), scheduler.lines
+    assert scheduler.find(rf"saved checkpoint {re.escape(str(checkpoint))}") is not None, scheduler.lines
+    assert q_digest(RBFQFunction.load(checkpoint)) == q_digest(RBFQFunction.load(initial))  # nothing to learn from

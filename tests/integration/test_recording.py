@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import itertools
-import os
 import subprocess
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -22,33 +19,11 @@ from hopper_core.model import JOINT_NAMES
 from hopper_core.policy import FixedGainsPolicy
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, clean_shared_memory, processes_with, reserved_domain, wait_for, write_config
+from .graph_harness import HOPPER, hopper_launch
 
 pytestmark = pytest.mark.integration
 
 PER_TICK = (hi.CLOCK_TOPIC, hi.JOINT_STATES_TOPIC, hi.ODOM_TOPIC, hi.JOINT_COMMANDS_TOPIC)
-
-
-@contextlib.contextmanager
-def recorded_launch(directory: Path, overrides: dict, *args: str) -> Iterator[subprocess.Popen]:
-    """``hopper launch --config C ARGS`` on a reserved domain; whatever happens, nothing outlives the test."""
-    with reserved_domain() as domain:
-        config = write_config(directory, overrides)
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        launch = subprocess.Popen([HOPPER, "launch", "--config", str(config), *args], env=env, text=True,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-        try:
-            yield launch
-        finally:
-            if launch.poll() is None:
-                launch.kill()
-                launch.wait(timeout=10)
-            with contextlib.suppress(AssertionError):
-                wait_for(lambda: not processes_with(str(config)), 20, "the launched nodes to exit")
-            for pid in processes_with(str(config)):
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, 9)
-            clean_shared_memory()
 
 
 def read_back(path: Path) -> tuple[object, dict[str, list]]:
@@ -70,7 +45,7 @@ def test_record_one_lockstep_episode_and_read_it_back(tmp_path):
     # in-process reference; the protocol itself never makes one
     overrides = {"hopper_sim": {"command_timeout_s": 30.0, "gains_timeout_s": 30.0},
                  "raibert_controller": {"gains_timeout_s": 30.0}}
-    with recorded_launch(tmp_path, overrides, "--episodes", "1", "--record", str(bag)) as launch:
+    with hopper_launch(tmp_path, overrides, "--episodes", "1", "--record", str(bag)) as (launch, _config, _domain):
         output, _ = launch.communicate(timeout=120)
     assert launch.returncode == 0, output[-3000:]
     assert f"[record] {bag}:" in output and "sequence gaps" not in output, output[-3000:]

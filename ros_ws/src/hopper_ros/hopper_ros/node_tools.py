@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -94,18 +95,54 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     return values
 
 
+class StopRequest:
+    """SIGINT and SIGTERM as a request to stop at the next safe point, with the context still up.
+
+    rclpy's own handler shuts the context down the moment the signal arrives, under a node still using it:
+    destroying DDS entities afterwards can crash in the middleware (an occasional SIGSEGV in
+    ``destroy_publisher`` here), and a process that skips the destruction leaves its Fast DDS shared-memory
+    segments in /dev/shm. This handler only sets a flag; every wait in the nodes is bounded (0.1 s at most)
+    and checks it via :func:`check_stop`, so the node stops within a wait, then closes and destroys
+    everything in order.
+    """
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self.signal = signum
+
+    @property
+    def requested(self) -> bool:
+        return self.signal is not None
+
+
+STOP = StopRequest()
+
+
+def check_stop() -> None:
+    """Raise ExternalShutdownException if Ctrl-C/SIGTERM came or the context is shut down (call in every wait)."""
+    if STOP.requested or not rclpy.ok():
+        raise ExternalShutdownException()
+
+
 def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              spin: Callable[[Node, SingleThreadedExecutor], None] | None = None) -> int:
-    """Init, build the node, spin until Ctrl-C or shutdown, and clean up quietly; returns an exit code.
+    """Init, build the node, spin until Ctrl-C/SIGTERM or shutdown, and clean up quietly; returns an exit code.
 
     A node that cannot start (bad parameters) prints one line naming the problem and returns 2. The node's
-    own ``close()`` (if it has one) always runs first, so whatever must be saved is saved. After Ctrl-C,
-    rclpy has already shut the context down, and destroying DDS entities then can crash inside the
-    middleware (seen here as an occasional SIGSEGV in ``destroy_publisher``; rclpy has a history of such
-    shutdown races), so in that case the process ends at once with exit code 0, leaving the entities to the
-    operating system.
+    own ``close()`` (if it has one) always runs first, so whatever must be saved is saved; then the node,
+    the executor and the context are destroyed in order (see :class:`StopRequest`). If the context was shut
+    down by someone else first, destroying entities is unsafe, so the process ends at once instead.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    from rclpy.signals import SignalHandlerOptions
+
+    STOP.install()
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()
     code = 0
@@ -115,20 +152,14 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         if spin is not None:
             spin(node, executor)
         else:
-            executor.spin()
+            while True:
+                check_stop()
+                executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
-    except RuntimeError:
-        # rclpy can fail to take a message while Ctrl-C shuts the context down; that is a shutdown, not a crash
-        # (the context may need a moment to report it)
-        deadline = time.monotonic() + 0.5
-        while rclpy.ok() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if rclpy.ok():
-            raise
     finally:
         interrupted = not rclpy.ok()
         if node is not None:
@@ -183,11 +214,8 @@ class SubscriptionPoller:
     """
 
     def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
-        from rclpy.signals import SignalHandlerGuardCondition
-
         self._subs = list(subscriptions)
         self._context = node.context
-        self._sigint = SignalHandlerGuardCondition(context=node.context)
 
     @staticmethod
     def _take(sub: Any) -> bool:
@@ -207,42 +235,24 @@ class SubscriptionPoller:
         """
         from rclpy.impl.implementation_singleton import rclpy_implementation
 
+        check_stop()
         with ExitStack() as held:
             for sub in self._subs:
                 held.enter_context(sub.handle)
-            held.enter_context(self._sigint.handle)
             held.enter_context(self._context.handle)
-            ws = rclpy_implementation.WaitSet(len(self._subs), 1, 0, 0, 0, 0, self._context.handle)
+            ws = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, self._context.handle)
             ws.clear_entities()
             for sub in self._subs:
                 ws.add_subscription(sub.handle)
-            ws.add_guard_condition(self._sigint.handle)
-            ws.wait(max(0, int(timeout_s * 1e9)))
-            if not self._context.ok() or self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
+            ws.wait(max(0, int(min(timeout_s, 0.1) * 1e9)))
+            if not self._context.ok():
                 raise ExternalShutdownException()
             ready = ws.get_ready_entities("subscription")
         delivered = False
         for sub in self._subs:
             if sub.handle.pointer in ready:
-                try:
-                    delivered |= self._take(sub)
-                except RuntimeError:
-                    if self._shutting_down():  # a take that fails while Ctrl-C shuts rclpy down is the shutdown
-                        raise ExternalShutdownException() from None
-                    raise
+                delivered |= self._take(sub)
         return delivered
-
-    def _shutting_down(self, within_s: float = 0.5) -> bool:
-        """True if the context stops being ok within ``within_s`` (a Ctrl-C is being handled)."""
-        deadline = time.monotonic() + within_s
-        while self._context.ok():
-            if time.monotonic() > deadline:
-                return False
-            time.sleep(0.01)
-        return True
-
-    def destroy(self) -> None:
-        self._sigint.destroy()
 
 
 def spin_with_poller(node: Node, executor: SingleThreadedExecutor, poller: SubscriptionPoller,

@@ -31,11 +31,10 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -58,6 +57,7 @@ from hopper_ros.node_tools import (
     ParamSpec,
     RateLimitedLog,
     SubscriptionPoller,
+    check_stop,
     declare_parameters,
     prefer_sim_time,
     run_node,
@@ -203,7 +203,6 @@ class SimNode(Node):
         self.create_service(SetBool, hi.PAUSE_SERVICE, self._on_pause)
 
     def close(self) -> None:
-        self._command_poller.destroy()
         self.sim.close()
 
     # --- callbacks ---
@@ -262,7 +261,7 @@ class SimNode(Node):
             self.get_logger().info(f"paused: call {hi.PAUSE_SERVICE} with data: false to start")
             self._spin_until(executor, lambda: not self._paused, math.inf)
         episode = 0
-        while rclpy.ok() and (self.values["episodes"] == 0 or episode < self.values["episodes"]):
+        while self.values["episodes"] == 0 or episode < self.values["episodes"]:
             self._run_episode(executor, episode)
             episode += 1
         self._publish_diagnostics()
@@ -341,7 +340,8 @@ class SimNode(Node):
             if not lockstep:
                 next_deadline += period
                 self._spin_until(executor, lambda: False, next_deadline - time.monotonic())
-            while self._paused and rclpy.ok():
+            while self._paused:
+                check_stop()
                 executor.spin_once(timeout_sec=0.1)
                 next_deadline = time.monotonic()
             if self._reset_requested:
@@ -434,8 +434,7 @@ class SimNode(Node):
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return False
-            if not rclpy.ok():
-                raise ExternalShutdownException()
+            check_stop()
             executor.spin_once(timeout_sec=min(remaining, 0.1))
         return True
 

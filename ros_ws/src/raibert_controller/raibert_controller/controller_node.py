@@ -177,9 +177,6 @@ class ControllerNode(Node):
         """Serve the state and gains topics on their own wait set (fast), the rest through the executor."""
         spin_with_poller(self, executor, self.poller, every_tick=self._check_wait)
 
-    def close(self) -> None:
-        self.poller.destroy()
-
 
 def main(args: list[str] | None = None) -> int:
     return run_node(ControllerNode, args, spin=lambda node, executor: node.spin(executor))
