@@ -224,12 +224,14 @@ def test_parameter_sets_out_of_range_or_of_the_wrong_type_are_refused_with_a_rea
     check_still_hopping_with_valid_gains(live, start)
 
 
-def test_bad_joint_commands_are_rejected_and_the_safe_command_applies():
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_bad_joint_commands_are_rejected_and_the_safe_command_applies(mode):
     """The sim alone; the test answers every tick with a bad command. Rejected, counted, and the safe command
-    (hips still, no thrust) applies: the body moves exactly as the same episode driven by the safe command."""
+    (hips still, no thrust) applies: the body moves exactly as the same episode driven by the safe command.
+    In realtime too, whatever the timing: a late tick reuses the previous command, which was the safe one."""
     steps = 40  # 0.4 s: 80 ticks
     overrides = {"hopper_sim": {"episodes": 1, "conditions": "fixed", "max_steps": steps, "wait_for_scheduler": False,
-                                "command_timeout_s": 0.3}}
+                                "command_timeout_s": 0.3, "mode": mode}}
     unreadable_tick = 2 * 20  # answered with a command whose stamp is NaN: unusable, so the sim times out
     poses: dict[int, np.ndarray] = {}
     diagnostics: list[dict[str, str]] = []
@@ -269,8 +271,12 @@ def test_bad_joint_commands_are_rejected_and_the_safe_command_applies():
     counts = next(d for d in diagnostics if d.get("episodes") == "1")
     n = 2 * steps
     assert len(ticks) == n and counts["ticks"] == str(n)
-    assert counts["bad_commands"] == str(n)  # every command was bad, and counted
-    assert counts["command_timeouts"] == "1"  # only the one whose stamp was unreadable waited for the timeout
+    if mode == "lockstep":
+        assert counts["bad_commands"] == str(n)  # every command was bad, and counted
+        assert counts["command_timeouts"] == "1"  # only the one whose stamp was unreadable waited for the timeout
+    else:  # counted on arrival: the last one or two may still be on their way when the episode ends
+        assert n - 2 <= int(counts["bad_commands"]) <= n
+        assert int(counts["late_ticks"]) >= 1  # at least the tick whose answer had no readable stamp
     assert re.search(r"rejected a /hopper/joint_commands message \(non-finite value\(s\) in hip_roll\); the safe "
                      r"command \(hips still, no thrust\) applies instead", log), log[-3000:]
     assert "Traceback" not in log

@@ -6,6 +6,7 @@ import contextlib
 import os
 import re
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from hopper_core.online import q_digest
 from hopper_core.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
 
-from .graph_harness import NodeOutput, Observer, reserved_domain, running_graph, wait_for
+from .graph_harness import NodeOutput, Observer, launch_env, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -135,21 +136,58 @@ def test_a_corrupt_checkpoint_is_moved_aside_and_learning_starts_over(tmp_path):
     assert RBFQFunction.load(checkpoint).n_kernels == 10
 
 
-def test_sigterm_of_a_learning_scheduler_writes_its_checkpoint_and_exits_cleanly(tmp_path):
-    """SIGTERM (what a service manager or `docker stop` sends) saves the learner like Ctrl-C does."""
+def small_q_file(path: Path) -> Path:
+    """A small valid Q-function file (8 kernels over random data around the hand-tuned gains)."""
     rng = np.random.default_rng(0)
-    initial = RBFQFunction.fit(rng.normal(size=(60, 6)), HAND_TUNED.as_array() + rng.normal(
-        scale=[0.02, 3.0, 0.05], size=(60, 3)), n_kernels=8, seed=0).save(tmp_path / "batch_q.npz")
-    checkpoint = tmp_path / "run" / "online_q.npz"
+    states, actions = rng.normal(size=(60, 6)), HAND_TUNED.as_array() + rng.normal(scale=[0.02, 3.0, 0.05],
+                                                                                     size=(60, 3))
+    return RBFQFunction.fit(states, actions, n_kernels=8, seed=0).save(path)
+
+
+def stopped_lone_scheduler(*params: str) -> NodeOutput:
+    """The learning scheduler alone with ``-p`` params, run until it waits for bounds, then sent SIGTERM (what a
+    service manager or `docker stop` sends)."""
     with reserved_domain() as domain:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-        scheduler = NodeOutput([str(find_executable("q_scheduler", "q_scheduler_node")), "--ros-args", "-p",
-                                "policy:=learning", "-p", f"initial_q_file:={initial}", "-p",
-                                f"checkpoint_path:={checkpoint}"], env)
+        args = [str(find_executable("q_scheduler", "q_scheduler_node")), "--ros-args", "-p", "policy:=learning"]
+        scheduler = NodeOutput([*args, *(a for p in params for a in ("-p", p))], launch_env(domain))
         try:
             wait_for(lambda: scheduler.find(r"waiting for /hopper/bound") is not None, 60, "the scheduler to start")
         finally:
-            code = scheduler.stop(signal.SIGTERM)
-    assert code == 0 and not any("Traceback" in line for line in scheduler.lines), scheduler.lines
+            scheduler.stop(signal.SIGTERM)
+    assert scheduler.process.returncode == 0, scheduler.lines
+    assert not any("Traceback" in line for line in scheduler.lines), scheduler.lines
+    return scheduler
+
+
+def test_sigterm_of_a_learning_scheduler_writes_its_checkpoint_and_exits_cleanly(tmp_path):
+    initial = small_q_file(tmp_path / "batch_q.npz")
+    checkpoint = tmp_path / "run" / "online_q.npz"
+    scheduler = stopped_lone_scheduler(f"initial_q_file:={initial}", f"checkpoint_path:={checkpoint}")
     assert scheduler.find(rf"saved checkpoint {re.escape(str(checkpoint))}") is not None, scheduler.lines
     assert q_digest(RBFQFunction.load(checkpoint)) == q_digest(RBFQFunction.load(initial))  # nothing to learn from
+
+
+@pytest.mark.parametrize("damage, problem", [
+    ("truncated", r"not a readable \.npz file"),
+    ("version", "format version 99"),
+    ("dimensions", "mismatched dimensions"),
+])
+def test_a_damaged_checkpoint_is_moved_aside_untouched_and_the_initial_q_is_used(tmp_path, damage, problem):
+    initial = small_q_file(tmp_path / "batch_q.npz")
+    checkpoint = tmp_path / "online_q.npz"
+    good = small_q_file(tmp_path / "good.npz")
+    if damage == "truncated":
+        checkpoint.write_bytes(good.read_bytes()[:300])
+    else:
+        with np.load(good) as z:
+            arrays = {k: z[k] for k in z.files}
+        arrays.update({"version": np.array(99)} if damage == "version" else {"weights": np.zeros(5)})
+        np.savez(checkpoint, **arrays)
+    damaged = checkpoint.read_bytes()
+    scheduler = stopped_lone_scheduler(f"initial_q_file:={initial}", f"checkpoint_path:={checkpoint}")
+    errors = [line for line in scheduler.lines if "checkpoint unusable" in line]
+    assert len(errors) == 1 and re.search(problem, errors[0]), scheduler.lines
+    assert scheduler.find(r"learning from .*batch_q\.npz") is not None, scheduler.lines  # the documented fallback
+    aside = list(tmp_path.glob("online_q.npz.corrupt-*"))
+    assert len(aside) == 1 and aside[0].read_bytes() == damaged  # kept as it was, never overwritten
+    assert q_digest(RBFQFunction.load(checkpoint)) == q_digest(RBFQFunction.load(initial))  # a fresh checkpoint
