@@ -169,7 +169,8 @@ class NodeOutput:
         self.lines: list[str] = []
         self.process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
-        threading.Thread(target=self._pump, daemon=True).start()
+        self._reader = threading.Thread(target=self._pump, daemon=True)
+        self._reader.start()
 
     def _pump(self) -> None:
         assert self.process.stdout is not None
@@ -187,6 +188,7 @@ class NodeOutput:
                     os.killpg(self.process.pid, sig)
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     self.process.wait(timeout=wait)
+        self._reader.join(timeout=5)  # the last lines, still in the pipe when the process ended
         return self.process.returncode
 
 

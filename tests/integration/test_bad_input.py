@@ -334,11 +334,13 @@ def test_bad_states_are_ignored_by_the_controller_and_it_answers_the_next_good_o
             joints_pub.publish(joints)
             odom_pub.publish(odom)
         observer.wait_for(lambda: set(good) <= set(answers), 30, "answers to the good states")
-        # the controller handles pairs in stamp order: once the last good one is answered, the bad ones are past
+        # the controller handles pairs in stamp order: once the last good one is answered, the bad ones are past;
+        # its log line comes through a pipe, which can be slower than DDS
+        warning = re.compile(r"ignored a state at 10000000 ns: non-finite value\(s\) in position")
+        observer.wait_for(lambda: any(warning.search(line) for line in graph.output), 30, "the warning")
         log = "\n".join(graph.output)
     assert not set(bad) & set(answers), sorted(answers)
     assert all(np.all(np.isfinite(c.as_array())) for c in answers.values())
-    assert re.search(r"ignored a state at 10000000 ns: non-finite value\(s\) in position", log), log[-2000:]
     assert "Traceback" not in log
 
 

@@ -118,7 +118,8 @@ def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_c
         assert controller_gains(observer) == last_gains  # the controller's live parameters: the last valid gains
         wait_for(lambda: diagnostics and diagnostics[-1]["gains_timeouts"] > 0, 30, "a gains timeout counted",
                  observer.spin)
-        assert any("no gains from a scheduler" in line for line in graph.output)
+        wait_for(lambda: any("no gains from a scheduler" in line for line in graph.output), 10, "the warning",
+                 observer.spin)
 
         restarted = NodeOutput(scheduler.command, graph.launcher.env)
         try:
@@ -156,7 +157,8 @@ def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resume
         wait_for(lambda: len(diagnostics) > seen and diagnostics[-1]["command_timeouts"] >= 20, 60,
                  "an episode with command timeouts", observer.spin)
         during = diagnostics[-1]
-        assert any("applied the safe command" in line for line in graph.output)
+        wait_for(lambda: any("applied the safe command" in line for line in graph.output), 10, "the warning",
+                 observer.spin)
 
         restarted = NodeOutput(controller.command, graph.launcher.env)
         try:
@@ -197,7 +199,8 @@ def test_controller_killed_in_realtime_ticks_are_late_then_get_the_safe_command_
         # command_timeout_s, each gets the safe command (counted as a command timeout), not the last command
         wait_for(lambda: any(late == timeouts == ticks > 0 for late, timeouts, ticks in late_per_episode(seen)), 30,
                  "an episode of late ticks given the safe command", observer.spin)
-        assert any("applied the safe command" in line for line in graph.output)
+        wait_for(lambda: any("applied the safe command" in line for line in graph.output), 10, "the warning",
+                 observer.spin)
         restarted = NodeOutput(controller.command, graph.launcher.env)
         try:
             seen = len(diagnostics)

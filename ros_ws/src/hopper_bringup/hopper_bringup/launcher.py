@@ -66,6 +66,12 @@ class NodeProcess:
     started: float = field(default_factory=time.monotonic)
     respawns: int = 0  # how many times this node was started again after dying
     quick_deaths: int = 0  # deaths in a row within QUICK_DEATH_S of the start
+    reader: threading.Thread | None = None  # copies the node's output lines
+
+    def drain(self, timeout_s: float = 2.0) -> None:
+        """Wait for the output still in the pipe of a node that has exited (its last lines say why)."""
+        if self.reader is not None:
+            self.reader.join(timeout_s)
 
 
 class Launcher:
@@ -94,7 +100,8 @@ class Launcher:
                                    stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
                                    preexec_fn=_die_with_parent)
         node = NodeProcess(name, command, process)
-        threading.Thread(target=self._pump, args=(node,), daemon=True).start()
+        node.reader = threading.Thread(target=self._pump, args=(node,), daemon=True)
+        node.reader.start()
         return node
 
     def _restart(self, dead: NodeProcess) -> None:
@@ -122,7 +129,7 @@ class Launcher:
         for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
             alive = [p for p in self.procs if p.process.poll() is None]
             if not alive:
-                return
+                break
             for p in alive:
                 with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.process.pid, sig)
@@ -130,6 +137,9 @@ class Launcher:
             for p in alive:
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     p.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+        for p in self.procs:  # print the nodes' last lines (a checkpoint saved, a reason to fail) before returning
+            if p.process.poll() is not None:
+                p.drain()
 
     def run(self, until: Callable[[], bool] = lambda: False) -> int:
         """Start, then supervise until Ctrl-C/SIGTERM, ``until()``, or a node exits; returns the exit code.
@@ -171,6 +181,7 @@ class Launcher:
         return not (quick and node.quick_deaths + 1 >= MAX_QUICK_DEATHS)
 
     def _report_exit(self, node: NodeProcess, respawning: bool = False) -> int:
+        node.drain()
         code = node.process.returncode
         if code == 0:
             print(f"[launch] {node.name} finished; stopping the graph", flush=True)
