@@ -261,8 +261,11 @@ def node_environment(pid: int) -> dict[str, str]:
 def test_hopper_launch_keeps_dds_on_this_host_unless_told_otherwise(tmp_path):
     with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}, quiet=True,
                        unset_env=["ROS_AUTOMATIC_DISCOVERY_RANGE"]) as (launch, config, domain):
-        wait_for(lambda: len(set(processes_with(str(config))) - {launch.pid}) == 3, 60, "the three nodes")
-        environments = [node_environment(pid) for pid in set(processes_with(str(config))) - {launch.pid}]
+        def nodes() -> list[int]:  # exec'd node processes only (a child between fork and exec looks like its parent)
+            return processes_with(f"--params-file {config}")
+
+        wait_for(lambda: len(nodes()) == 3, 60, "the three nodes")
+        environments = [node_environment(pid) for pid in nodes()]
     assert [e.get("ROS_AUTOMATIC_DISCOVERY_RANGE") for e in environments] == ["LOCALHOST"] * 3
     assert [e.get("ROS_DOMAIN_ID") for e in environments] == [str(domain)] * 3
 
