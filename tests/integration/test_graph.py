@@ -260,7 +260,7 @@ def node_environment(pid: int) -> dict[str, str]:
 
 def test_hopper_launch_keeps_dds_on_this_host_unless_told_otherwise(tmp_path):
     with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}, quiet=True,
-                       unset_env=["ROS_AUTOMATIC_DISCOVERY_RANGE"]) as (launch, config, domain):
+                       unset_env=["ROS_AUTOMATIC_DISCOVERY_RANGE"]) as (_launch, config, domain):
         def nodes() -> list[int]:  # exec'd node processes only (a child between fork and exec looks like its parent)
             return processes_with(f"--params-file {config}")
 
