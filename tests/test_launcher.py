@@ -1,11 +1,14 @@
 """What `hopper launch` gives its nodes before any of them starts: the environment, and a refused config."""
 
+import argparse
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from hopper_bringup.cli import _node_args, parameter_override
 from hopper_bringup.config import ConfigError, load_config
 from hopper_bringup.launcher import graph_environment
 
@@ -25,3 +28,29 @@ def test_a_missing_config_is_one_clear_line_and_exit_code_2(tmp_path):
     run = subprocess.run([HOPPER, "launch", "--config", str(missing)], capture_output=True, text=True, timeout=60)
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0 and "no such config file" in run.stderr, run.stderr
+
+
+def test_set_overrides_a_declared_parameter_and_refuses_typos_in_one_line():
+    args = argparse.Namespace(mode=None, episodes=None, gui=False, learn=None,
+                              set=["q_scheduler.epsilon=0.05", "hopper_sim.ic_vx=0.5"])
+    extra = _node_args(args)
+    assert extra["q_scheduler"] == ["-p", "epsilon:=0.05"] and extra["hopper_sim"] == ["-p", "ic_vx:=0.5"]
+    for text, problem in [("q_scheduler.epsilom=0.1", "has no parameter 'epsilom'"),
+                          ("scheduler.epsilon=0.1", "unknown node 'scheduler'"),
+                          ("q_scheduler.epsilon", "expected NODE.NAME=VALUE"),
+                          ("epsilon=0.1", "expected NODE.NAME=VALUE")]:
+        with pytest.raises(ConfigError, match=re.escape(problem)):
+            parameter_override(text)
+    run = subprocess.run([HOPPER, "launch", "--set", "q_scheduler.epsilom=0.1"], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and "epsilom" in run.stderr
+
+
+def test_learn_switches_to_online_learning_on_the_training_starts_and_set_wins(tmp_path):
+    checkpoint = tmp_path / "q.npz"
+    args = argparse.Namespace(mode="lockstep", episodes=3, gui=False, learn=str(checkpoint),
+                              set=["hopper_sim.conditions=test"])
+    extra = _node_args(args)
+    assert extra["q_scheduler"] == ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
+    assert extra["hopper_sim"] == ["-p", "mode:=lockstep", "-p", "episodes:=3", "-p", "conditions:=train",
+                                   "-p", "conditions:=test"]  # ROS takes the last value: the user's --set

@@ -15,11 +15,12 @@ from std_srvs.srv import SetBool
 
 from hopper_bringup.launcher import find_executable
 from hopper_core.gains import HAND_TUNED
+from hopper_core.initial_conditions import training_set
 from hopper_core.online import q_digest
 from hopper_core.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
 
-from .graph_harness import NodeOutput, Observer, launch_env, reserved_domain, running_graph, wait_for
+from .graph_harness import NodeOutput, Observer, hopper_launch, launch_env, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -191,3 +192,17 @@ def test_a_damaged_checkpoint_is_moved_aside_untouched_and_the_initial_q_is_used
     aside = list(tmp_path.glob("online_q.npz.corrupt-*"))
     assert len(aside) == 1 and aside[0].read_bytes() == damaged  # kept as it was, never overwritten
     assert q_digest(RBFQFunction.load(checkpoint)) == q_digest(RBFQFunction.load(initial))  # a fresh checkpoint
+
+
+def test_hopper_launch_learn_learns_online_and_leaves_a_checkpoint_shaped_by_set(tmp_path):
+    checkpoint = tmp_path / "online_q.npz"
+    sets = ["q_scheduler.n_kernels=50", "q_scheduler.n_kernels=10", "q_scheduler.warmup_bounds=10"]
+    with hopper_launch(tmp_path, {}, "--learn", str(checkpoint), "--episodes", "3",
+                       *(a for s in sets for a in ("--set", s))) as (launch, _config, _domain):
+        output, _ = launch.communicate(timeout=180)
+    assert launch.returncode == 0, output[-3000:]
+    assert "learning from scratch: 10 warm-up bounds" in output, output[-3000:]
+    assert f"episode 0: {training_set(1)[0]}" in output  # the training starts, not the test set
+    q = RBFQFunction.load(checkpoint)
+    assert q.n_kernels == 10  # the last --set of a parameter wins
+    assert int(float(q.settings["online_episodes_seen"])) == 3

@@ -3,8 +3,9 @@
 ros2cli and launch cannot be installed from the PyPI wheels, so this command provides what a user needs:
 
     hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
-                  [--respawn]
-    hopper demo [--hops N]                                (also leaves runs/<timestamp>/: bag, plots, summary)
+                  [--respawn] [--learn [CHECKPOINT]] [--set NODE.NAME=VALUE ...]
+    hopper demo [--hops N] [--learn [CHECKPOINT]] [--set ...]  (also leaves runs/<timestamp>/: bag, plots,
+                                                          summary)
     hopper run PACKAGE EXECUTABLE [ARGS...]
     hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
     hopper node list
@@ -28,7 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hopper_bringup.config import NODES, ConfigError, default_config_path, load_config
+from hopper_bringup.config import NODES, ConfigError, default_config_path, known_parameters, load_config
 from hopper_bringup.launcher import Launcher, find_executable, graph_environment
 
 if TYPE_CHECKING:
@@ -41,10 +42,24 @@ def _config(args: argparse.Namespace) -> Path:
     return path
 
 
+def parameter_override(text: str) -> tuple[str, str, str]:
+    """``NODE.NAME=VALUE`` (an option ``--set``) as (node, name, value), checked against what the node
+    declares: ROS ignores an override of an undeclared parameter without a word, so a typo would go unseen."""
+    target, equals, value = text.partition("=")
+    node, dot, name = target.partition(".")
+    if not (equals and dot and name):
+        raise ConfigError(f"--set {text!r}: expected NODE.NAME=VALUE, e.g. q_scheduler.epsilon=0.1")
+    if node not in NODES:
+        raise ConfigError(f"--set {text!r}: unknown node {node!r}; the nodes are {', '.join(NODES)}")
+    if name not in known_parameters(node):
+        raise ConfigError(f"--set {text!r}: {node} has no parameter {name!r} (hopper param list {node})")
+    return node, name, value
+
+
 def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
-    """Per-node ``--ros-args`` overrides from the command line's options."""
-    sim: list[str] = []
-    controller: list[str] = []
+    """Per-node ``--ros-args`` overrides from the command line's options (``--set`` last, so it wins)."""
+    extra: dict[str, list[str]] = {node: [] for node in NODES}
+    sim, controller, scheduler = extra["hopper_sim"], extra["raibert_controller"], extra["q_scheduler"]
     if getattr(args, "mode", None):
         sim += ["-p", f"mode:={args.mode}"]
         # in realtime nobody waits: the controller answers every tick at once, with the gains it has
@@ -53,7 +68,22 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         sim += ["-p", f"episodes:={args.episodes}"]
     if getattr(args, "gui", False):
         sim += ["-p", "gui:=true"]
-    return {"hopper_sim": sim, "raibert_controller": controller}
+    if getattr(args, "learn", None) is not None:  # online learning on the training starts, checkpointed
+        sim += ["-p", "conditions:=train"]
+        scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={Path(args.learn).absolute()}"]
+    for text in getattr(args, "set", None) or []:
+        node, name, value = parameter_override(text)
+        extra[node] += ["-p", f"{name}:={value}"]
+    return extra
+
+
+def _add_overrides(parser: argparse.ArgumentParser) -> None:
+    """The options that change node parameters for one run, shared by ``launch`` and ``demo``."""
+    parser.add_argument("--learn", nargs="?", const="online_q.npz", metavar="CHECKPOINT",
+                        help="learn online (scheduler policy learning, simulation on the training starts), "
+                        "checkpointing to CHECKPOINT (default online_q.npz; resumed if it exists)")
+    parser.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
+                        help="set one node parameter for this run, e.g. q_scheduler.epsilon=0.1 (repeatable)")
 
 
 def _live_plot(args: argparse.Namespace) -> LivePlot | None:
@@ -143,7 +173,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from hopper_ros import interfaces as hi
 
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
-    node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes))
+    node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, learn=args.learn,
+                                              set=args.set))
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused by the recorder once all listen
     config = _config(args)
     launcher = Launcher(config, node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
@@ -283,6 +314,7 @@ def parser() -> argparse.ArgumentParser:
     launch.add_argument("--gui", action="store_true", help="the PyBullet GUI (needs a display; slow in lockstep)")
     launch.add_argument("--respawn", action="store_true", help="restart a node that dies (reported with its exit "
                         "code) instead of stopping the graph")
+    _add_overrides(launch)
     launch.set_defaults(func=cmd_launch)
 
     demo = sub.add_parser("demo", help="launch headless, print a per-hop table from /hopper/bound, stop")
@@ -290,6 +322,7 @@ def parser() -> argparse.ArgumentParser:
     demo.add_argument("--hops", type=int, default=20, help="hops to show (default 20)")
     demo.add_argument("--episodes", type=int, default=3, help="episodes at most (default 3)")
     demo.add_argument("--out", help="run folder (default runs/<UTC timestamp>/)")
+    _add_overrides(demo)
     demo.set_defaults(func=cmd_demo)
 
     run = sub.add_parser("run", help="run one node executable, as ros2 run does")
