@@ -24,8 +24,17 @@ def test_headroom_separates_better_fixed_gains_from_choosing_by_start():
     assert s["best_fixed_on_grid"] == str(gains[1]) and s["atr_best_fixed_on_grid"] == 1375.0 / 3
     assert s["atr_per_start_oracle"] == (500.0 + 480.0 + 405.0) / 3
     assert s["falls_per_start_oracle"] == 0 and s["hand_tuned_falls_avoidable"] == 1
+    assert s["starts_where_every_gain_vector_falls"] == 0
     assert s["oracle_minus_hand_tuned_on_fall_starts"] == 380.0 / 3
     assert s["oracle_minus_hand_tuned_elsewhere"] == 5.0 / 3
+
+
+def test_the_oracle_may_choose_a_falling_vector_that_scores_best():
+    gains = [HAND_TUNED, Gains(0.1, 10.0, 0.6)]
+    totals = np.array([[300.0], [200.0]])
+    fallen = np.array([[True], [False]])  # the hand-tuned gains fall late but score more
+    s = headroom_tool.headroom(totals, fallen, gains)
+    assert s["falls_per_start_oracle"] == 1 and s["starts_where_every_gain_vector_falls"] == 0
 
 
 def test_the_grid_holds_the_hand_tuned_gains():

@@ -1,5 +1,6 @@
 """The robot in PyBullet with the hand-tuned gains: what a user checks before trusting the simulation."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -92,6 +93,16 @@ def test_fall_detection_by_tilt_and_by_body_contact():
             if sim.body_touches_ground():
                 break
         assert sim.body_touches_ground() and sim.fallen()
+
+
+def test_a_non_finite_state_counts_as_a_fall():
+    with HopperSim() as sim:
+        sim.reset(InitialCondition())
+        upright = sim.true_observation()
+        assert not sim.fallen(upright)
+        for field in ("position", "orientation", "linear_velocity", "angular_velocity", "joint_positions"):
+            broken = dataclasses.replace(upright, **{field: np.full_like(getattr(upright, field), np.nan)})
+            assert sim.fallen(broken), field
 
 
 def test_the_leg_is_a_real_spring():

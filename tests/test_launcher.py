@@ -38,6 +38,7 @@ def test_set_overrides_a_declared_parameter_and_refuses_typos_in_one_line():
     for text, problem in [("q_scheduler.epsilom=0.1", "has no parameter 'epsilom'"),
                           ("scheduler.epsilon=0.1", "unknown node 'scheduler'"),
                           ("q_scheduler.epsilon", "expected NODE.NAME=VALUE"),
+                          ("q_scheduler.epsilon=", "expected NODE.NAME=VALUE"),
                           ("epsilon=0.1", "expected NODE.NAME=VALUE")]:
         with pytest.raises(ConfigError, match=re.escape(problem)):
             parameter_override(text)
@@ -54,3 +55,9 @@ def test_learn_switches_to_online_learning_on_the_training_starts_and_set_wins(t
     assert extra["q_scheduler"] == ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
     assert extra["hopper_sim"] == ["-p", "mode:=lockstep", "-p", "episodes:=3", "-p", "conditions:=train",
                                    "-p", "conditions:=test"]  # ROS takes the last value: the user's --set
+
+
+def test_learn_expands_the_home_directory(monkeypatch, tmp_path):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    args = argparse.Namespace(mode=None, episodes=None, gui=False, learn="~/q.npz", set=None)
+    assert f"checkpoint_path:={tmp_path / 'q.npz'}" in _node_args(args)["q_scheduler"]

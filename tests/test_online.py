@@ -257,6 +257,7 @@ def test_learning_paths_are_checked_before_anything_is_learned(tmp_path):
             (str(tmp_path / "q.pkl"), ""): "must end in .npz",
             (str(tmp_path / "a_dir.npz"), ""): "is not a regular file",
             (str(q_file), str(q_file)): "are the same file",
+            (str(q_file / "q.npz"), ""): "cannot write in",  # a file where a directory should be (even as root)
         }
         if os.geteuid() != 0:  # root may write anywhere
             cases[(str(locked / "q.npz"), "")] = "cannot write in"

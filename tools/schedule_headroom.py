@@ -48,7 +48,8 @@ def headroom(totals: np.ndarray, fallen: np.ndarray, gains: list[Gains]) -> dict
         "atr_best_fixed_on_grid": float(totals[best].mean()), "falls_best_fixed_on_grid": int(fallen[best].sum()),
         "best_fixed_on_grid": str(gains[best]),
         "atr_per_start_oracle": float(oracle.mean()),
-        "falls_per_start_oracle": int(fallen.all(axis=0).sum()),  # starts on which every gain vector falls
+        "falls_per_start_oracle": int(fallen[np.argmax(totals, axis=0), np.arange(totals.shape[1])].sum()),
+        "starts_where_every_gain_vector_falls": int(fallen.all(axis=0).sum()),
         "hand_tuned_falls_avoidable": int((hand_falls & ~fallen.all(axis=0)).sum()),
         "oracle_minus_hand_tuned_on_fall_starts": float((oracle - totals[hand])[hand_falls].sum() / totals.shape[1]),
         "oracle_minus_hand_tuned_elsewhere": float((oracle - totals[hand])[~hand_falls].sum() / totals.shape[1]),

@@ -20,7 +20,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -192,10 +192,19 @@ class NodeOutput:
         return self.process.returncode
 
 
-def fastdds_segments() -> set[str]:
-    """The Fast DDS shared-memory segments in /dev/shm, without the per-port descriptors (``fastrtps_port*``),
-    which Fast DDS keeps on purpose for reuse; a segment of a participant that is gone is a leak."""
-    return {p.name for p in Path("/dev/shm").glob("fastrtps_*") if not p.name.startswith("fastrtps_port")}
+def mapped_segments(pids: Iterable[int]) -> set[Path]:
+    """The Fast DDS shared-memory segments these processes have mapped (their own and their peers'), without the
+    per-port descriptors (``fastrtps_port*``) that Fast DDS keeps on purpose; one left after all exit is a leak."""
+    found = set()
+    for pid in pids:
+        try:
+            maps = Path(f"/proc/{pid}/maps").read_text()
+        except OSError:
+            continue
+        for line in maps.splitlines():
+            if "/dev/shm/fastrtps_" in line and "/dev/shm/fastrtps_port" not in line:
+                found.add(Path(line[line.index("/dev/shm/"):].removesuffix(" (deleted)")))
+    return found
 
 
 def clean_shared_memory() -> None:

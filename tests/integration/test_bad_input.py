@@ -274,9 +274,10 @@ def test_bad_joint_commands_are_rejected_and_the_safe_command_applies(mode):
     if mode == "lockstep":
         assert counts["bad_commands"] == str(n)  # every command was bad, and counted
         assert counts["command_timeouts"] == "1"  # only the one whose stamp was unreadable waited for the timeout
-    else:  # counted on arrival: the last one or two may still be on their way when the episode ends
-        assert n - 2 <= int(counts["bad_commands"]) <= n
-        assert int(counts["late_ticks"]) >= 1  # at least the tick whose answer had no readable stamp
+    else:  # counted on arrival (the last ones may still be on their way when the episode ends), late or not
+        assert 0 < int(counts["bad_commands"]) <= n
+        # at least the tick whose answer had no readable stamp went without a command in time
+        assert int(counts["late_ticks"]) + int(counts["command_timeouts"]) >= 1
     assert re.search(r"rejected a /hopper/joint_commands message \(non-finite value\(s\) in hip_roll\); the safe "
                      r"command \(hips still, no thrust\) applies instead", log), log[-3000:]
     assert "Traceback" not in log

@@ -195,17 +195,17 @@ def test_controller_killed_in_realtime_ticks_are_late_then_get_the_safe_command_
                     for a, b in itertools.pairwise(after) if b["episodes"] == a["episodes"] + 1]
 
         seen = len(diagnostics)
-        # a whole episode with no controller: every tick late and counted; once no command has come for
-        # command_timeout_s, each gets the safe command (counted as a command timeout), not the last command
-        wait_for(lambda: any(late == timeouts == ticks > 0 for late, timeouts, ticks in late_per_episode(seen)), 30,
-                 "an episode of late ticks given the safe command", observer.spin)
+        # a whole episode with no controller: once no command has come for command_timeout_s, every tick gets
+        # the safe command, not the last command, and is counted once, as a command timeout
+        wait_for(lambda: any(timeouts == ticks > 0 and late == 0 for late, timeouts, ticks in late_per_episode(seen)),
+                 30, "an episode of ticks given the safe command", observer.spin)
         wait_for(lambda: any("applied the safe command" in line for line in graph.output), 10, "the warning",
                  observer.spin)
         restarted = NodeOutput(controller.command, graph.launcher.env)
         try:
             seen = len(diagnostics)
             # most ticks answered in time again (a few late ones are this shared machine's scheduling)
-            wait_for(lambda: any(late < ticks / 4 for late, _, ticks in late_per_episode(seen)), 60,
+            wait_for(lambda: any(late + timeouts < ticks / 4 for late, timeouts, ticks in late_per_episode(seen)), 60,
                      "an episode answered by the new controller", observer.spin)
         finally:
             code = restarted.stop()

@@ -28,8 +28,8 @@ from .graph_harness import (
     HOPPER,
     NodeOutput,
     Observer,
-    fastdds_segments,
     hopper_launch,
+    mapped_segments,
     processes_with,
     reserved_domain,
     running_graph,
@@ -212,15 +212,16 @@ def test_bad_config_is_refused_with_one_line(tmp_path):
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "sigterm"])
 def test_hopper_launch_stopped_exits_cleanly_and_leaves_no_process_or_shared_memory(tmp_path, stop):
     clock: list[int] = []
-    segments_before = fastdds_segments()
     with hopper_launch(tmp_path, {"hopper_sim": {"episodes": 0}}) as (launch, config, domain):
         observer = Observer(domain)
         try:
             observer.node.create_subscription(Clock, hi.CLOCK_TOPIC, lambda m: clock.append(hi.ns_of(m.clock)),
                                               hi.CLOCK_QOS)
             observer.wait_for(lambda: len(clock) > 20, 60, "the launched graph to run")
-            nodes = set(processes_with(str(config))) - {launch.pid}
+            nodes = processes_with(f"--params-file {config}")
             assert len(nodes) == 3  # the three nodes, each its own process
+            segments = mapped_segments(nodes)
+            assert segments  # Fast DDS talks through shared memory here
             launch.send_signal(stop)
             output, _ = launch.communicate(timeout=30)
         finally:
@@ -231,14 +232,13 @@ def test_hopper_launch_stopped_exits_cleanly_and_leaves_no_process_or_shared_mem
             assert f"[{node}" in output  # output is prefixed with the node's name
         wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
         # every participant (three nodes, the observer) released its shared memory: nothing for `fastdds shm clean`
-        assert fastdds_segments() - segments_before == set()
+        assert [p for p in segments if p.exists()] == []
 
 
 @pytest.mark.parametrize("package, executable", [("hopper_sim", "hopper_sim_node"),
                                                  ("raibert_controller", "raibert_controller_node"),
                                                  ("q_scheduler", "q_scheduler_node")])
 def test_a_lone_node_stops_cleanly_on_sigterm_and_leaves_no_shared_memory(tmp_path, package, executable):
-    segments_before = fastdds_segments()
     with reserved_domain() as domain:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         config = write_config(tmp_path, {})
@@ -246,11 +246,12 @@ def test_a_lone_node_stops_cleanly_on_sigterm_and_leaves_no_shared_memory(tmp_pa
                           env)
         try:
             wait_for(lambda: node.find(r"waiting for") is not None, 60, f"{executable} to wait for its peers")
+            segments = mapped_segments([node.process.pid])
         finally:
             code = node.stop(signal.SIGTERM)
     assert code == 0, node.lines
     assert not any("Traceback" in line for line in node.lines), node.lines
-    assert fastdds_segments() - segments_before == set()
+    assert segments and [p for p in segments if p.exists()] == []
 
 
 def node_environment(pid: int) -> dict[str, str]:

@@ -47,7 +47,7 @@ def parameter_override(text: str) -> tuple[str, str, str]:
     declares: ROS ignores an override of an undeclared parameter without a word, so a typo would go unseen."""
     target, equals, value = text.partition("=")
     node, dot, name = target.partition(".")
-    if not (equals and dot and name):
+    if not (equals and dot and name and value):
         raise ConfigError(f"--set {text!r}: expected NODE.NAME=VALUE, e.g. q_scheduler.epsilon=0.1")
     if node not in NODES:
         raise ConfigError(f"--set {text!r}: unknown node {node!r}; the nodes are {', '.join(NODES)}")
@@ -70,7 +70,8 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         sim += ["-p", "gui:=true"]
     if getattr(args, "learn", None) is not None:  # online learning on the training starts, checkpointed
         sim += ["-p", "conditions:=train"]
-        scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={Path(args.learn).absolute()}"]
+        scheduler += ["-p", "policy:=learning", "-p",
+                      f"checkpoint_path:={Path(args.learn).expanduser().absolute()}"]
     for text in getattr(args, "set", None) or []:
         node, name, value = parameter_override(text)
         extra[node] += ["-p", f"{name}:={value}"]
@@ -117,7 +118,8 @@ def _launch_recording(args: argparse.Namespace, live: LivePlot | None = None) ->
 
     config = _config(args)
     path = Path(args.record) if args.record else default_record_path()
-    user_paused = bool(load_config(config).get("hopper_sim", {}).get("start_paused", False))
+    user_paused = bool(load_config(config).get("hopper_sim", {}).get("start_paused", False)) or any(
+        parameter_override(text)[1:] == ("start_paused", "true") for text in getattr(args, "set", None) or [])
     node_args = _node_args(args)
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})

@@ -174,6 +174,13 @@ def q_digest(q: RBFQFunction) -> str:
 def learning_paths_problem(checkpoint_path: str, initial_q_file: str) -> str | None:
     """Why the learner's file paths cannot work, or None; checked at start so a typo fails in one line
     instead of hours later when the first checkpoint is due. Empty means unused."""
+    try:
+        return _paths_problem(checkpoint_path, initial_q_file)
+    except OSError as exc:  # e.g. a parent directory this user may not read
+        return f"cannot check checkpoint_path {checkpoint_path!r} / initial_q_file {initial_q_file!r}: {exc}"
+
+
+def _paths_problem(checkpoint_path: str, initial_q_file: str) -> str | None:
     if initial_q_file:
         initial = Path(initial_q_file).expanduser()
         if not initial.is_file():

@@ -261,9 +261,14 @@ class HopperSim:
         return any(cp[3] != self._shin for cp in contacts)
 
     def fallen(self, obs: Observation | None = None) -> bool:
-        """The fall test: the body (or any link but the foot) touches the ground, or tilts past ``fall_tilt``."""
+        """The fall test: the body (or any link but the foot) touches the ground, or tilts past ``fall_tilt``.
+
+        A non-finite state (the physics blew up) counts as a fall too, so the episode ends instead of going
+        on with a state that every comparison calls upright and that a controller must refuse."""
         obs = obs if obs is not None else self.true_observation()
-        return obs.tilt > self.params.fall_tilt or self.body_touches_ground()
+        finite = all(np.all(np.isfinite(v)) for v in (obs.position, obs.orientation, obs.linear_velocity,
+                                                       obs.angular_velocity, obs.joint_positions))
+        return not finite or obs.tilt > self.params.fall_tilt or self.body_touches_ground()
 
     def foot_contact(self) -> bool:
         """True if the foot touches the ground (ground truth, for tests; the controller infers contact)."""

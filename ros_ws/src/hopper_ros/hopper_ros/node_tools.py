@@ -103,7 +103,7 @@ class StopRequest:
     ``destroy_publisher`` here), and a process that skips the destruction leaves its Fast DDS shared-memory
     segments in /dev/shm. This handler only sets a flag; every wait in the nodes is bounded (0.1 s at most)
     and checks it via :func:`check_stop`, so the node stops within a wait, then closes and destroys
-    everything in order.
+    everything in order. A second signal interrupts at once (KeyboardInterrupt), as Python's default would.
     """
 
     def __init__(self) -> None:
@@ -114,6 +114,8 @@ class StopRequest:
             signal.signal(sig, self._on_signal)
 
     def _on_signal(self, signum: int, _frame: object) -> None:
+        if self.signal is not None:  # asked twice: interrupt whatever runs now (a callback stuck for long)
+            raise KeyboardInterrupt
         self.signal = signum
 
     @property
@@ -162,10 +164,15 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
         code = 2
     finally:
         interrupted = not rclpy.ok()
-        if node is not None:
-            close = getattr(node, "close", None)
+        close = getattr(node, "close", None) if node is not None else None
+        try:
             if close is not None:
                 close()
+        except Exception as exc:  # report it, but still release the DDS entities below
+            print(f"error: {type(node).__name__}.close() failed: {exc}", file=sys.stderr)
+            code = code or 1
+        except KeyboardInterrupt:  # a second Ctrl-C while saving: stop saving, still release the entities
+            pass
         if interrupted:
             sys.stdout.flush()
             sys.stderr.flush()

@@ -232,7 +232,7 @@ class SimNode(Node):
             if stamp is None:
                 return
             command = SAFE_COMMAND
-        if stamp >= self._now_ns:
+        if stamp == self._now_ns:  # only the tick being waited for: anything else is late or from another episode
             self._commands[stamp] = command
 
     def _on_gains(self, msg: Float64MultiArray) -> None:
@@ -260,6 +260,7 @@ class SimNode(Node):
         if self._paused:
             self.get_logger().info(f"paused: call {hi.PAUSE_SERVICE} with data: false to start")
             self._spin_until(executor, lambda: not self._paused, math.inf)
+        self._last_command_at = time.monotonic()  # waiting for peers or paused is not a silent controller
         episode = 0
         while self.values["episodes"] == 0 or episode < self.values["episodes"]:
             self._run_episode(executor, episode)
@@ -326,6 +327,7 @@ class SimNode(Node):
         next_deadline = time.monotonic()
         self.get_logger().info(f"episode {episode}: {ic}")
         while (tick := run.next_tick()) is not None:
+            check_stop()  # also when realtime falls behind and no wait below blocks
             self._now_ns = tick.time_ns
             self.schedule.advance(tick.time_ns)
             if tick.decision is not None:
@@ -343,7 +345,7 @@ class SimNode(Node):
             while self._paused:
                 check_stop()
                 executor.spin_once(timeout_sec=0.1)
-                next_deadline = time.monotonic()
+                next_deadline = self._last_command_at = time.monotonic()
             if self._reset_requested:
                 run.stop()
         final = run.final
@@ -394,13 +396,13 @@ class SimNode(Node):
         time (the controller is gone), every late tick gets the safe command instead, as in lockstep."""
         if self._poll_commands(executor, ns, deadline):
             return self._take_command(ns)
-        self.counts["late_ticks"] += 1
         silent_s = time.monotonic() - self._last_command_at
-        if silent_s >= self.values["command_timeout_s"]:
+        if silent_s >= self.values["command_timeout_s"]:  # counted once: as a timeout, not also as late
             self.counts["command_timeouts"] += 1
             self.log.warn("command timeout", f"no command for {silent_s:.2f} s (command_timeout_s = "
                                              f"{self.values['command_timeout_s']} s): applied the safe command")
             return SAFE_COMMAND
+        self.counts["late_ticks"] += 1
         self.log.warn("late tick", f"the command for the tick at {ns * 1e-9:.3f} s was late: reused the previous")
         return self._last_command
 
@@ -417,13 +419,14 @@ class SimNode(Node):
         :class:`SubscriptionPoller`); every 20 ms the executor serves the rest (services, parameters, gains)."""
         while ns not in self._commands:
             now = time.monotonic()
-            if now >= deadline:
-                return False
             if now - self._serviced_at > 0.02:
                 self._serviced_at = now
                 for _ in range(10):
                     executor.spin_once(timeout_sec=0)
                 continue
+            if now >= deadline:  # a last look without waiting: behind the clock, a command may already be here
+                self._command_poller.poll(0.0)
+                return ns in self._commands
             self._command_poller.poll(min(deadline - now, 0.02))
         return True
 
@@ -431,10 +434,10 @@ class SimNode(Node):
         """Process callbacks until ``done()`` or ``timeout`` seconds of wall time pass; True if done."""
         deadline = time.monotonic() + max(0.0, timeout)
         while not done():
+            check_stop()
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return False
-            check_stop()
             executor.spin_once(timeout_sec=min(remaining, 0.1))
         return True
 

@@ -118,9 +118,6 @@ class SchedulerNode(Node):
         super().__init__(hi.SCHEDULER_NODE)
         prefer_sim_time(self)
         self.values = declare_parameters(self, PARAMS, _check)
-        # read-only, so checked once here (a file deleted later must not block every parameter set)
-        if problem := learning_paths_problem(self.values["checkpoint_path"], self.values["initial_q_file"]):
-            raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
         self._episode: int | None = None
@@ -169,6 +166,9 @@ class SchedulerNode(Node):
     def _make_learner(self) -> OnlineLearner:
         """Resume the checkpoint, else start from initial_q_file, else warm up (see the module docstring)."""
         config, logger = learner_config(self.values), self.get_logger()
+        # checked when learning starts (at start, or when policy switches to learning): a typo fails in one line
+        if problem := learning_paths_problem(self.values["checkpoint_path"], self.values["initial_q_file"]):
+            raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
         path = self.checkpoint_path
         if path is not None and path.exists():
             try:
