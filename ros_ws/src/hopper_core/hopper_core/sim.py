@@ -266,8 +266,8 @@ class HopperSim:
         A non-finite state (the physics blew up) counts as a fall too, so the episode ends instead of going
         on with a state that every comparison calls upright and that a controller must refuse."""
         obs = obs if obs is not None else self.true_observation()
-        finite = all(np.all(np.isfinite(v)) for v in (obs.position, obs.orientation, obs.linear_velocity,
-                                                       obs.angular_velocity, obs.joint_positions))
+        finite = np.isfinite(np.concatenate((obs.position, obs.orientation, obs.linear_velocity,
+                                             obs.angular_velocity, obs.joint_positions))).all()
         return not finite or obs.tilt > self.params.fall_tilt or self.body_touches_ground()
 
     def foot_contact(self) -> bool:

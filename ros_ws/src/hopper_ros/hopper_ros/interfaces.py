@@ -220,10 +220,10 @@ def msgs_to_observation(joints: JointState, odom: Odometry) -> Observation:
         "joint_positions": np.array(joints.position, dtype=float),
         "joint_velocities": np.array(joints.velocity, dtype=float),
     }
-    bad = [name for name, value in fields.items() if not np.all(np.isfinite(value))]
-    if bad:  # a controller must never compute a command from NaN or inf
+    if not np.isfinite(np.concatenate(list(fields.values()))).all():  # never compute a command from NaN or inf
+        bad = [name for name, value in fields.items() if not np.isfinite(value).all()]
         raise LayoutError(f"non-finite value(s) in {', '.join(bad)}")
-    norm = float(np.linalg.norm(fields["orientation"]))
+    norm = math.hypot(*fields["orientation"])
     if abs(norm - 1.0) > 1e-3:
         raise LayoutError(f"odom orientation is not a unit quaternion (norm {norm:.6g})")
     return Observation(time=ns_to_seconds(ns_of(joints.header.stamp)), **fields)

@@ -127,8 +127,9 @@ STOP = StopRequest()
 
 
 def check_stop() -> None:
-    """Raise ExternalShutdownException if Ctrl-C/SIGTERM came or the context is shut down (call in every wait)."""
-    if STOP.requested or not rclpy.ok():
+    """Raise ExternalShutdownException if Ctrl-C/SIGTERM came (call in every wait; a flag test, so cheap enough
+    for every tick). A context shut down some other way is noticed by the waits themselves."""
+    if STOP.requested:
         raise ExternalShutdownException()
 
 
