@@ -34,7 +34,7 @@ from hopper_core.sim import HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand, Observation
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, Graph, Observer, reserved_domain, running_graph
+from .graph_harness import HOPPER, Graph, Observer, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -359,3 +359,30 @@ def test_a_bad_learning_path_stops_the_scheduler_at_start_with_one_line(tmp_path
     assert run.returncode == 2, run.stderr
     assert run.stderr.strip().count("\n") == 0 and problem in run.stderr, run.stderr
     assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_an_answer_sent_before_the_simulation_matched_is_sent_again_when_it_does():
+    """Discovery is not symmetric in time: a state can reach the controller before the controller's command
+    writer has matched the simulation's reader, and that answer goes to nobody. The controller resends its
+    last answer when a reader matches, so the simulation does not wait out the tick's timeout."""
+    with running_graph({"raibert_controller": {"wait_for_gains": False}}, nodes=("raibert_controller",)) as (
+            _graph, observer, _):
+        node = observer.node
+        joints_pub = node.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
+        odom_pub = node.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
+        observer.wait_for(lambda: joints_pub.get_subscription_count() > 0 and odom_pub.get_subscription_count() > 0,
+                          30, "the controller's state subscriptions")
+        obs = Observation(time=0.0, position=np.array([0.0, 0.0, 0.9]), orientation=np.array([0.0, 0.0, 0.0, 1.0]),
+                          linear_velocity=np.zeros(3), angular_velocity=np.zeros(3), joint_positions=np.zeros(3),
+                          joint_velocities=np.zeros(3))
+        for pub, msg in zip((joints_pub, odom_pub), hi.observation_to_msgs(obs, 5_000_000), strict=True):
+            pub.publish(msg)
+        # no reader to tell us when the answer went out: give it 1 s (it takes ~1 ms). This only keeps the test
+        # able to fail; passing never depends on it
+        answered_at = time.monotonic()
+        wait_for(lambda: time.monotonic() - answered_at > 1.0, 2, "the answer to go out, to nobody", observer.spin)
+        answers: list[int] = []  # VOLATILE: a reader created now gets nothing sent before it matched...
+        node.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC,
+                                 lambda m: answers.append(hi.msg_to_command(m)[0]), hi.STATE_QOS)
+        observer.wait_for(lambda: answers, 30, "the answer sent again once this reader matched")  # ...but this
+    assert answers == [5_000_000]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -67,7 +68,9 @@ class ControllerNode(Node):
         self._odom: dict[int, Odometry] = {}
         self._last_ns: int | None = None
         self._waiting: tuple[int, Observation, float] | None = None  # (stamp, observation, wall deadline)
-        self.commands = self.create_publisher(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, hi.STATE_QOS)
+        self._last_answer: Float64MultiArray | None = None
+        self.commands = self.create_publisher(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, hi.STATE_QOS,
+                                              event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
         self.poller = SubscriptionPoller(self, [
             self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS),
             self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS),
@@ -170,7 +173,16 @@ class ControllerNode(Node):
         if bound_start:
             self._apply_gains(self.schedule.begin_bound(ns))
         command = self.controller.command(obs)
-        self.commands.publish(hi.command_to_msg(command, ns, self.values["joints"]))
+        self._last_answer = hi.command_to_msg(command, ns, self.values["joints"])
+        self.commands.publish(self._last_answer)
+
+    def _on_matched(self, status: object) -> None:
+        """A reader of the commands matched: send the last answer again. Discovery is not symmetric in time:
+        the simulation may see this node's reader (and send it a state) before this node's writer sees the
+        simulation's reader, so that answer was sent to nobody and the tick would wait out its timeout. The
+        simulation keeps only the command for the tick it waits for, so a repeat is harmless."""
+        if getattr(status, "current_count_change", 0) > 0 and self._last_answer is not None:
+            self.commands.publish(self._last_answer)
 
 
     def spin(self, executor: SingleThreadedExecutor) -> None:
