@@ -266,10 +266,12 @@ def test_bad_joint_commands_are_rejected_and_the_safe_command_applies(mode):
                 [m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z])}), hi.STATE_QOS)
         observer.node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
         observer.start_sim()
-        observer.wait_for(lambda: any(d.get("episodes") == "1" for d in diagnostics), 60, "the episode's diagnostics")
+        n = 2 * steps
+        # topics are not ordered among themselves: the last states may be taken after the diagnostics
+        observer.wait_for(lambda: any(d.get("episodes") == "1" for d in diagnostics)
+                          and len(ticks) >= n and len(poses) >= n, 60, "the episode's states and diagnostics")
         log = "\n".join(graph.output)
     counts = next(d for d in diagnostics if d.get("episodes") == "1")
-    n = 2 * steps
     assert len(ticks) == n and counts["ticks"] == str(n)
     if mode == "lockstep":
         assert counts["bad_commands"] == str(n)  # every command was bad, and counted

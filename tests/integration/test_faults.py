@@ -227,28 +227,37 @@ def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transi
         node.create_subscription(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC,
                                  lambda m: stats.append(hi.SchedulerStatsMessage.from_msg(m)), hi.SCHEDULER_STATS_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.append(counters(m)), 10)
+        answered: list[int] = []  # the bound times the scheduler sent gains for
+        node.create_subscription(Float64MultiArray, hi.GAINS_TOPIC,
+                                 lambda m: answered.append(hi.msg_to_gains(m)[1]), hi.GAINS_SUBSCRIPTION_QOS)
         observer.start_sim()
-        # kill the simulation inside its episode 0, once learning has begun (warm-up: decisions 0-3)
-        observer.wait_for(lambda: sum(not b.done for b in bounds) >= 7, 60, "seven decisions of episode 0")
+        # kill the simulation inside its episode 0, once learning has begun (warm-up: decisions 0-3) and the
+        # scheduler has answered the seventh decision (a bound the observer saw may not have reached it yet)
+        observer.wait_for(lambda: sum(not b.done for b in bounds) >= 7
+                          and bounds[6].time_ns in answered, 60, "seven decisions of episode 0, answered")
         sim = next(p for p in graph.launcher.procs if p.name == hi.SIM_NODE)
         kill9(sim.process)
         deadline = time.monotonic() + 0.5
         wait_for(lambda: time.monotonic() > deadline, 2, "in-flight messages", observer.spin)
-        old = list(bounds)
-        assert old and not any(b.done for b in old) and {b.episode for b in old} == {0}
+        assert not any(b.done for b in bounds) and {b.episode for b in bounds} == {0}
         assert not stats  # episode 0 has not ended for the scheduler
+        # what both saw: a kill -9 can cut the sim's delivery of its last bound between the two readers
+        before = len(bounds)
+        old = [b for b in bounds if b.time_ns in answered]
+        assert len(old) >= 7 and old == bounds[:len(old)]
+        assert set(answered) - {hi.UNTAGGED} == {b.time_ns for b in old}
 
         restarted = NodeOutput(sim.command, graph.launcher.env)
         try:
             observer.start_sim()
             wait_for(lambda: len(stats) >= 2, 60, "the interrupted and the new episode 0 in the scheduler's stats",
                      observer.spin)
-            wait_for(lambda: any(b.done for b in bounds[len(old):]) and diagnostics, 30,
+            wait_for(lambda: any(b.done for b in bounds[before:]) and diagnostics, 30,
                      "the new episode 0 to end (bound and diagnostics)", observer.spin)
         finally:
             code = restarted.stop()
         assert code == 0
-        new = bounds[len(old):]
+        new = bounds[before:]
         new = new[:next(i for i, b in enumerate(new) if b.done) + 1]
         assert new[0].episode == 0 and new[0].time_ns < old[-1].time_ns  # simulated time went back
         interrupted, fresh = stats[0], stats[1]
