@@ -14,7 +14,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -263,6 +263,22 @@ class SubscriptionPoller:
         return delivered
 
 
+def serve_ready(executor: SingleThreadedExecutor, limit: int = 10) -> int:
+    """Run the executor's callbacks that are ready now, at most ``limit``; return how many ran.
+
+    Unlike ``spin_once(timeout_sec=0)`` in a loop, it stops at the first empty wait: each empty wait rebuilds
+    the node's whole wait set (about 0.15 ms here), and the lockstep loops serve the executor every 20 ms."""
+    for done in range(limit):
+        try:
+            handler, _entity, _node = executor.wait_for_ready_callbacks(timeout_sec=0)
+        except (TimeoutException, ShutdownException):
+            return done
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+    return limit
+
+
 def spin_with_poller(node: Node, executor: SingleThreadedExecutor, poller: SubscriptionPoller,
                      every_tick: Callable[[], None] = lambda: None, service_period_s: float = 0.02) -> None:
     """Run a node on its hot subscriptions, letting the executor serve the rest every ``service_period_s``."""
@@ -273,5 +289,4 @@ def spin_with_poller(node: Node, executor: SingleThreadedExecutor, poller: Subsc
         now = time.monotonic()
         if now - serviced >= service_period_s:
             serviced = now
-            for _ in range(10):
-                executor.spin_once(timeout_sec=0)
+            serve_ready(executor)

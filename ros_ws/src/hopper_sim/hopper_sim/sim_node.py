@@ -61,6 +61,7 @@ from hopper_ros.node_tools import (
     declare_parameters,
     prefer_sim_time,
     run_node,
+    serve_ready,
 )
 
 PARAMS = [
@@ -421,8 +422,7 @@ class SimNode(Node):
             now = time.monotonic()
             if now - self._serviced_at > 0.02:
                 self._serviced_at = now
-                for _ in range(10):
-                    executor.spin_once(timeout_sec=0)
+                serve_ready(executor)
                 continue
             if now >= deadline:  # a last look without waiting: behind the clock, a command may already be here
                 self._command_poller.poll(0.0)

@@ -42,7 +42,15 @@ from hopper_core.online import (
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
 from hopper_core.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
-from hopper_ros.node_tools import ParamSpec, RateLimitedLog, declare_parameters, prefer_sim_time, run_node
+from hopper_ros.node_tools import (
+    ParamSpec,
+    RateLimitedLog,
+    SubscriptionPoller,
+    declare_parameters,
+    prefer_sim_time,
+    run_node,
+    spin_with_poller,
+)
 
 D = LearnerConfig()
 PARAMS = [
@@ -129,7 +137,10 @@ class SchedulerNode(Node):
         self.gains_pub = self.create_publisher(Float64MultiArray, hi.GAINS_TOPIC, hi.GAINS_QOS)
         self.stats_pub = self.create_publisher(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC, hi.SCHEDULER_STATS_QOS)
         self.q_values_pub = self.create_publisher(Float64MultiArray, hi.Q_VALUES_TOPIC, hi.Q_VALUES_QOS)
-        self.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, self._on_bound, hi.BOUND_QOS)
+        # the bounds on their own wait set: the executor would also wake for every /clock message (1 kHz or
+        # more in lockstep), taking CPU from the simulation and the controller on a small machine
+        self.poller = SubscriptionPoller(self, [
+            self.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, self._on_bound, hi.BOUND_QOS)])
         self.get_logger().info(f"ready; policy {self.policy}; waiting for /hopper/bound")
 
     # --- policies ---
@@ -294,7 +305,7 @@ def _stats_message(s: EpisodeStats) -> hi.SchedulerStatsMessage:
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node(SchedulerNode, args)
+    return run_node(SchedulerNode, args, spin=lambda node, executor: spin_with_poller(node, executor, node.poller))
 
 
 if __name__ == "__main__":

@@ -184,7 +184,6 @@ class ControllerNode(Node):
         if getattr(status, "current_count_change", 0) > 0 and self._last_answer is not None:
             self.commands.publish(self._last_answer)
 
-
     def spin(self, executor: SingleThreadedExecutor) -> None:
         """Serve the state and gains topics on their own wait set (fast), the rest through the executor."""
         spin_with_poller(self, executor, self.poller, every_tick=self._check_wait)
