@@ -1,0 +1,65 @@
+"""The waiting helpers every node uses, on a real rclpy node in this process (its own reserved domain)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+
+from hopper_ros import interfaces as hi
+from hopper_ros.node_tools import SubscriptionPoller, serve_ready
+
+from .graph_harness import reserved_domain, wait_for
+
+
+@pytest.fixture
+def node(monkeypatch: pytest.MonkeyPatch) -> Iterator[tuple[Node, SingleThreadedExecutor]]:
+    with reserved_domain() as domain:
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        context = Context()
+        rclpy.init(context=context, domain_id=domain)
+        node = Node("node_tools_probe", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            yield node, executor
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+
+
+def test_serve_ready_runs_what_is_ready_up_to_its_limit_and_stops_when_nothing_is(node):
+    node, executor = node
+    got: list[float] = []
+    node.create_subscription(Float64MultiArray, "/probe", lambda m: got.append(m.data[0]), hi.STATE_QOS)
+    pub = node.create_publisher(Float64MultiArray, "/probe", hi.STATE_QOS)
+    wait_for(lambda: pub.get_subscription_count() > 0, 10, "the probe's own reader")
+    assert serve_ready(executor) == 0  # nothing ready: one empty wait, no callback
+    for i in range(5):
+        pub.publish(Float64MultiArray(data=[float(i)]))
+    # a limit of 2 runs two callbacks at most; the rest wait for the next call, and none is lost
+    wait_for(lambda: serve_ready(executor, limit=2) > 0, 10, "the first messages")
+    assert 1 <= len(got) <= 2
+    wait_for(lambda: serve_ready(executor) >= 0 and len(got) == 5, 10, "the other messages")
+    assert got == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert serve_ready(executor) == 0
+
+
+def test_subscription_poller_delivers_to_the_callback_and_returns_false_when_nothing_came(node):
+    node, _executor = node
+    got: list[float] = []
+    sub = node.create_subscription(Float64MultiArray, "/probe", lambda m: got.append(m.data[0]), hi.STATE_QOS)
+    pub = node.create_publisher(Float64MultiArray, "/probe", hi.STATE_QOS)
+    wait_for(lambda: pub.get_subscription_count() > 0, 10, "the probe's own reader")
+    poller = SubscriptionPoller(node, [sub])
+    assert poller.poll(0.0) is False and got == []
+    pub.publish(Float64MultiArray(data=[7.0]))
+    wait_for(lambda: poller.poll(0.05) or bool(got), 10, "the message through the poller")
+    assert got == [7.0]
+    assert poller.poll(0.0) is False
