@@ -51,7 +51,7 @@ def test_hip_angles_cancel_body_tilt_for_a_vertical_leg():
     assert roll == pytest.approx(-0.3) and pitch == pytest.approx(0.0, abs=1e-12)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(
     x=st.floats(-1e6, 1e6), y=st.floats(-1e6, 1e6), length=st.floats(0.05, 2.0),
     roll=st.floats(-1.5, 1.5), pitch=st.floats(-1.5, 1.5), yaw=st.floats(-3.2, 3.2),
@@ -90,7 +90,7 @@ def test_thrust_starts_at_bottom_and_stays_within_limits():
     assert 0.0 < command.leg_thrust <= controller.params.thrust_limit
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
 @given(
     values=st.lists(st.floats(-1e3, 1e3), min_size=12, max_size=12),
     gains=st.tuples(*(st.floats(*GAIN_RANGES[n]) for n in ("k_foot", "kp_att", "kd_att"))),
