@@ -46,7 +46,12 @@ def test_serve_ready_runs_what_is_ready_up_to_its_limit_and_stops_when_nothing_i
     # a limit of 2 runs two callbacks at most; the rest wait for the next call, and none is lost
     wait_for(lambda: serve_ready(executor, limit=2) > 0, 10, "the first messages")
     assert 1 <= len(got) <= 2
-    wait_for(lambda: serve_ready(executor) >= 0 and len(got) == 5, 10, "the other messages")
+
+    def all_served() -> bool:
+        serve_ready(executor)
+        return len(got) == 5
+
+    wait_for(all_served, 10, "the other messages")
     assert got == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert serve_ready(executor) == 0
 
