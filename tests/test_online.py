@@ -11,6 +11,7 @@ from hopper_core.episode import EpisodeConfig, run_episode
 from hopper_core.initial_conditions import training_set
 from hopper_core.online import (
     LearnerConfig,
+    LearnerDivergedError,
     OnlineLearner,
     Transition,
     argmax_random_ties,
@@ -267,3 +268,46 @@ def test_learning_paths_are_checked_before_anything_is_learned(tmp_path):
                 checkpoint, initial, found)
     finally:
         locked.chmod(0o700)
+
+
+# --- failing safe: a divergence changes nothing, and nothing non-finite reaches a file ---
+def huge_q() -> RBFQFunction:
+    """tiny_q with Q_i near the largest float: one more overshooting step overflows."""
+    q = tiny_q()
+    q.weights = np.array([1e307, -1e307])
+    return q
+
+
+def test_an_update_that_would_diverge_raises_and_leaves_the_weights_untouched():
+    q = huge_q()
+    before = q.weights.copy()
+    t = Transition(S0, C1, 10.0, 50, S1, C0, terminal=False)
+    with pytest.raises(LearnerDivergedError, match=r"diverged.*lower alpha"):
+        td_update(q, t, alpha=1000.0, rule="semi_gradient", step_cap=0.0)
+    assert np.array_equal(q.weights, before)
+    # the same update with the step cap on is an averager: it stays finite and is applied
+    td_update(q, t, alpha=1000.0, rule="semi_gradient", step_cap=1.0)
+    assert np.all(np.isfinite(q.weights)) and not np.array_equal(q.weights, before)
+
+
+def test_a_diverging_learner_keeps_its_q_and_counters_and_its_checkpoint_still_saves(tmp_path):
+    learner = OnlineLearner(config(alpha=1000.0, rule="semi_gradient", step_cap=0.0), huge_q())
+    learner.begin_episode(0)
+    learner.decide(S0, 0)
+    learner.observe_bound(50.0, 50, C1)
+    weights, updates = learner.q.weights.copy(), learner.total_updates
+    with pytest.raises(LearnerDivergedError):
+        learner.decide(S1, 1)
+    assert np.array_equal(learner.q.weights, weights) and learner.total_updates == updates
+    assert RBFQFunction.load(learner.save_checkpoint(tmp_path / "q.npz")).weights.tolist() == weights.tolist()
+
+
+@pytest.mark.parametrize("field", ["weights", "centres", "mean", "scale", "candidates"])
+def test_save_refuses_non_finite_values_and_keeps_the_good_file(tmp_path, field):
+    path = tiny_q().save(tmp_path / "q.npz")
+    good = path.read_bytes()
+    bad = tiny_q()
+    getattr(bad, field).flat[0] = math.nan if field != "scale" else math.inf
+    with pytest.raises(QFileError, match=rf"refusing to save.*non-finite {field}"):
+        bad.save(path)
+    assert path.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["q.npz"]

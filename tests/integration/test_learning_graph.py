@@ -206,3 +206,25 @@ def test_hopper_launch_learn_learns_online_and_leaves_a_checkpoint_shaped_by_set
     q = RBFQFunction.load(checkpoint)
     assert q.n_kernels == 10  # the last --set of a parameter wins
     assert int(float(q.settings["online_episodes_seen"])) == 3
+
+
+def test_a_diverging_learner_stops_the_graph_with_one_line_and_leaves_its_checkpoint_as_it_was(tmp_path):
+    """A checkpoint whose Q_i are already huge (finite: a valid file) resumed with an update that overshoots
+    (alpha 1000, no step cap): within a few bounds an update would overflow. The scheduler refuses it, says why
+    in one line and exits 2; the graph stops; the file on disk is the one it started from, still loadable."""
+    q = RBFQFunction.load(small_q_file(tmp_path / "start.npz"))
+    q.weights = np.full(q.n_kernels, 1e300)
+    q.kernel_norm = "partition"
+    checkpoint = q.save(tmp_path / "online_q.npz")
+    good = checkpoint.read_bytes()
+    sets = ["q_scheduler.alpha=1000.0", "q_scheduler.step_cap=0.0", "q_scheduler.checkpoint_every_bounds=0"]
+    with hopper_launch(tmp_path, {}, "--learn", str(checkpoint), "--episodes", "20",
+                       *(a for s in sets for a in ("--set", s))) as (launch, _config, _domain):
+        output, _ = launch.communicate(timeout=180)
+    assert launch.returncode == 2, output[-3000:]
+    errors = [line for line in output.splitlines() if "error:" in line and line.startswith("[q_scheduler")]
+    assert len(errors) == 1 and "q_scheduler: the Q-function diverged" in errors[0], output[-3000:]
+    assert "is kept, nothing after it saved" in errors[0] and "Traceback" not in output
+    assert "q_scheduler died (exit code 2)" in output
+    assert checkpoint.read_bytes() == good  # no shutdown checkpoint after the refused update
+    assert np.all(RBFQFunction.load(checkpoint).weights == 1e300)

@@ -83,6 +83,11 @@ from hopper_core.qfunction import (
 
 ALGORITHMS = ("sarsa", "q_learning")
 SETTINGS_PREFIX = "online_"
+
+
+class LearnerDivergedError(FloatingPointError):
+    """An update would have made the Q-function non-finite; it was not applied (the message says what to change)."""
+
 """Keys of the learner's state in :attr:`RBFQFunction.settings` (other keys, e.g. a batch run's, are kept)."""
 
 
@@ -161,7 +166,14 @@ def td_update(q: RBFQFunction, t: Transition, alpha: float = 10.0, rule: str = "
     k = q.features(t.state, t.action)[0]
     step = capped_alpha(alpha, k, rule, step_cap)
     error = target - float(k @ q.weights)
-    q.weights = apply_rule(rule, q.weights, k, target, step)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, as a divergence
+        weights = apply_rule(rule, q.weights, k, target, step)
+    if not (math.isfinite(error) and np.all(np.isfinite(weights))):  # checked before anything is changed
+        largest = float(np.max(np.abs(q.weights)))
+        raise LearnerDivergedError(f"the Q-function diverged (TD error {error!r}, max |Q_i| {largest:.3g} before the "
+                                   f"update); lower alpha, keep step_cap > 0 or change rule/kernel_norm (now {rule}, "
+                                   f"{q.kernel_norm}, alpha {alpha}, step_cap {step_cap})")
+    q.weights = weights
     return error, step < alpha
 
 
@@ -447,12 +459,11 @@ class OnlineLearner(GainsPolicy):
             self._updates += 1
 
     def _learn(self, q: RBFQFunction, t: Transition) -> float:
+        """One TD update; raises :class:`LearnerDivergedError`, with Q and the counters unchanged, if it would
+        make Q non-finite."""
         c = self.config
         error, capped = td_update(q, t, c.alpha, c.rule, c.algorithm, c.gamma, c.per_step_discount, c.step_cap)
         self.capped_updates += int(capped)
-        if not math.isfinite(error) or not np.all(np.isfinite(q.weights)):
-            raise FloatingPointError(f"the Q-function diverged (TD error {error!r}); lower alpha or change "
-                                     f"rule/kernel_norm (now {c.rule}, {q.kernel_norm}, alpha {c.alpha})")
         self.total_updates += 1
         return error
 

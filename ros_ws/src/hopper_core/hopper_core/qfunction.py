@@ -242,8 +242,16 @@ class RBFQFunction:
 
     # --- files ---
     def save(self, path: Path) -> Path:
-        """Write one .npz atomically (a temporary file in the same folder, then a rename)."""
+        """Write one .npz atomically (a temporary file in the same folder, then a rename).
+
+        Refuses (:class:`QFileError`, nothing written) a Q-function with non-finite values: :meth:`load`
+        would refuse the file, so writing it over a good one would lose what was learned."""
         path = Path(path)
+        bad = [name for name in ("mean", "scale", "centres", "weights", "candidates")
+               if not np.all(np.isfinite(getattr(self, name)))]
+        if bad or not math.isfinite(self.sigma2):
+            raise QFileError(f"{path}: refusing to save a Q-function with non-finite {', '.join(bad or ['sigma2'])}; "
+                             "the file on disk is left as it was")
         arrays = {"version": np.array(FORMAT_VERSION), "mean": self.mean, "scale": self.scale,
                   "centres": self.centres, "weights": self.weights, "candidates": self.candidates,
                   "sigma2": np.array(self.sigma2), "kernel_norm": np.array(self.kernel_norm),

@@ -20,6 +20,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 
+class FatalNodeError(RuntimeError):
+    """The node cannot go on (e.g. its learner diverged): :func:`run_node` prints the message as one line and
+    exits with code 2, after the node's ``close()``."""
+
+
 @dataclass(frozen=True)
 class ParamSpec:
     """One node parameter: default, meaning (with unit), and the values it accepts."""
@@ -138,7 +143,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
              spin: Callable[[Node, SingleThreadedExecutor], None] | None = None) -> int:
     """Init, build the node, spin until Ctrl-C/SIGTERM or shutdown, and clean up quietly; returns an exit code.
 
-    A node that cannot start (bad parameters) prints one line naming the problem and returns 2. The node's
+    A node that cannot start (bad parameters) or cannot go on (:class:`FatalNodeError`) prints one line naming
+    the problem and returns 2. The node's
     own ``close()`` (if it has one) always runs first, so whatever must be saved is saved; then the node,
     the executor and the context are destroyed in order (see :class:`StopRequest`). If the context was shut
     down by someone else first, destroying entities is unsafe, so the process ends at once instead.
@@ -165,8 +171,8 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
                 executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except (ValueError, FatalNodeError) as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
         interrupted = not rclpy.ok()

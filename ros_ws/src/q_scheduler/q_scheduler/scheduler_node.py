@@ -35,6 +35,7 @@ from hopper_core.online import (
     ALGORITHMS,
     EpisodeStats,
     LearnerConfig,
+    LearnerDivergedError,
     OnlineLearner,
     learning_paths_problem,
     q_digest,
@@ -43,6 +44,7 @@ from hopper_core.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
 from hopper_core.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
+    FatalNodeError,
     ParamSpec,
     RateLimitedLog,
     SubscriptionPoller,
@@ -132,6 +134,7 @@ class SchedulerNode(Node):
         self._bound_ns: int | None = None  # simulated time of the last /hopper/bound message
         self._since_checkpoint = 0
         self._published_stats = 0
+        self._diverged = False  # the learner refused an update that would have made Q non-finite: save nothing more
         self._make_policy()
         self.add_post_set_parameters_callback(lambda _params: self._on_parameters_set())
         self.gains_pub = self.create_publisher(Float64MultiArray, hi.GAINS_TOPIC, hi.GAINS_QOS)
@@ -225,7 +228,13 @@ class SchedulerNode(Node):
             self.policy.begin_episode(bound.episode)
         self._bound_ns = bound.time_ns
         if self.policy is self.learner and self.learner is not None:
-            self._learn(self.learner, bound)
+            try:
+                self._learn(self.learner, bound)
+            except LearnerDivergedError as exc:  # the update was not applied; nothing after it is saved
+                self._diverged = True
+                path = self.checkpoint_path
+                kept = f"the last checkpoint {path} is kept, nothing after it saved" if path else "nothing saved"
+                raise FatalNodeError(f"{hi.SCHEDULER_NODE}: {exc}; stopping, {kept}") from None
             return
         if bound.done:
             return
@@ -279,13 +288,13 @@ class SchedulerNode(Node):
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             return self.learner.save_checkpoint(path)
-        except OSError as exc:
+        except (OSError, QFileError) as exc:  # QFileError: a Q-function save() refuses (non-finite values)
             self.log.warn("checkpoint", f"could not write the checkpoint {path}: {exc}")
             return None
 
     def close(self) -> None:
         """Save the learner on the way out (run_node calls this before it exits, Ctrl-C included)."""
-        if self.learner is None or self.checkpoint_path is None:
+        if self.learner is None or self.checkpoint_path is None or self._diverged:
             return
         written = self._checkpoint()
         text = (f"saved checkpoint {written} (episodes_seen {self.learner.episodes_seen}, updates "
