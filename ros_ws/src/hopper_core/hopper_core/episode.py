@@ -159,8 +159,7 @@ class Episode:
     """
 
     def __init__(self, sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, record: bool = False) -> None:
-        if sim.params != config.robot:
-            sim.params = config.robot
+        sim.use_params(config.robot)  # a reused simulation takes on this episode's robot, body included
         self.sim, self.config, self.record = sim, config, record
         sim.reset(ic)
         self.tracker = BoundTracker(config)

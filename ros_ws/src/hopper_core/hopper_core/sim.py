@@ -11,6 +11,7 @@ and the same command sequence give the same trajectory bit for bit.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import tempfile
@@ -49,7 +50,9 @@ ROBOT_COLOURS: dict[int, tuple[float, float, float, float]] = {
 }
 """Link colours of the robot in :meth:`HopperSim.camera_image` (link index: RGBA); the URDF has none."""
 
-_URDF_FIELDS = frozenset(f.name for f in fields(HopperParams)) - RUNTIME_PARAMS - {"gravity", "physics_rate_hz"}
+URDF_FIELDS = frozenset(f.name for f in fields(HopperParams)) - RUNTIME_PARAMS - {"gravity", "physics_rate_hz"}
+"""Parameters baked into the robot's URDF (masses, sizes, joint ranges): a change needs a new body, which
+:meth:`HopperSim.use_params` arranges for the next reset. Gravity and the physics rate are set at every reset."""
 
 
 class _Client:
@@ -76,7 +79,7 @@ class HopperSim:
         if gui and not os.environ.get("DISPLAY"):
             # PyBullet's GUI kills the whole process when it cannot reach an X server; fail politely instead.
             raise RuntimeError("the PyBullet GUI needs a display, and DISPLAY is not set (run without --gui)")
-        self.params = params
+        self._params = params
         self._cid = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         if self._cid < 0:
             raise RuntimeError("could not start PyBullet" + (" with a GUI (is there a display?)" if gui else ""))
@@ -93,14 +96,17 @@ class HopperSim:
 
     # --- lifecycle ---
     def _urdf_for(self, params: HopperParams) -> str:
+        """The shipped URDF if it describes ``params``, else one rendered into this sim's temporary folder
+        (named by its content, so a body rebuilt for other parameters never reads a stale file)."""
         shipped = shipped_urdf_path()
         text = render_urdf(params)
         if shipped.exists() and shipped.read_text() == text:
             return str(shipped)
         if self._tmpdir is None:
             self._tmpdir = tempfile.TemporaryDirectory(prefix="hopper_urdf_")
-        path = Path(self._tmpdir.name) / "hopper.urdf"
-        path.write_text(text)
+        path = Path(self._tmpdir.name) / f"hopper-{hashlib.sha256(text.encode()).hexdigest()[:16]}.urdf"
+        if not path.exists():
+            path.write_text(text)
         return str(path)
 
     def close(self) -> None:
@@ -148,6 +154,19 @@ class HopperSim:
         return self.observe()
 
     # --- parameters ---
+    @property
+    def params(self) -> HopperParams:
+        """The robot simulated now (change it with :meth:`use_params` or :meth:`set_params`)."""
+        return self._params
+
+    def use_params(self, params: HopperParams) -> None:
+        """Simulate ``params`` from the next :meth:`reset` on, whatever changed: a change of a URDF field
+        (:data:`URDF_FIELDS`) loads a body rendered for it, the rest is read at every reset and step."""
+        params.validate()
+        if any(getattr(params, name) != getattr(self._params, name) for name in URDF_FIELDS):
+            self._urdf_path = self._urdf_for(params)
+        self._params = params
+
     def set_params(self, **changes: float) -> HopperParams:
         """Change runtime parameters (see :data:`RUNTIME_PARAMS`); they act from the next physics step."""
         not_runtime = set(changes) - RUNTIME_PARAMS
@@ -156,7 +175,7 @@ class HopperSim:
                 f"parameter(s) {', '.join(sorted(not_runtime))} cannot change while running; "
                 f"runtime parameters are {', '.join(sorted(RUNTIME_PARAMS))}"
             )
-        self.params = self.params.with_changes(**changes)
+        self._params = self._params.with_changes(**changes)
         self._apply_friction()
         self._apply_hip_command()
         return self.params
