@@ -5,12 +5,13 @@ Subscribes /joint_states and /hopper/odom (paired by stamp), /hopper/gains; publ
 liftoff its phase detector sees, or t = 0 of an episode) it waits for the scheduler's gains tagged with that
 time, up to ``gains_timeout_s`` of wall time, so the graph runs the same trajectory as the in-process runner.
 The live gains are the parameters ``k_foot``, ``kp_att``, ``kd_att``: received gains are applied by
-setting them, through the same validation as a ``param set``.
+setting the three atomically, through the same validation as a ``param set``.
 """
 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from nav_msgs.msg import Odometry
 from rclpy.event_handler import PublisherEventCallbacks
@@ -56,8 +57,8 @@ PARAMS = [
 
 
 class ControllerNode(Node):
-    def __init__(self) -> None:
-        super().__init__(hi.CONTROLLER_NODE)
+    def __init__(self, **node_options: Any) -> None:
+        super().__init__(hi.CONTROLLER_NODE, **node_options)  # options (e.g. a context) as for any rclpy Node
         prefer_sim_time(self)
         self.values = declare_parameters(self, PARAMS, lambda values: hi.joints_problem(values["joints"]))
         self.add_post_set_parameters_callback(self._on_params_set)
@@ -97,14 +98,14 @@ class ControllerNode(Node):
             self.controller.params = self._controller_params()  # read afresh at every tick
 
     def _apply_gains(self, gains: Gains) -> None:
-        """Make ``gains`` the live parameters (validated like any parameter set)."""
+        """Make ``gains`` the live parameters, all three or none (validated like any parameter set): one
+        callback, one ParameterEvent per vector, and a refused value leaves the whole vector as it was."""
         if gains == self.controller.gains:
             return
-        result = self.set_parameters([Parameter(n, value=float(v)) for n, v in zip(GAIN_NAMES, gains.as_array(),
-                                                                                    strict=True)])
-        for r in result:
-            if not r.successful:
-                self.log.warn("gains", f"gains {gains} refused: {r.reason}")
+        result = self.set_parameters_atomically([Parameter(n, value=float(v))
+                                                 for n, v in zip(GAIN_NAMES, gains.as_array(), strict=True)])
+        if not result.successful:
+            self.log.warn("gains", f"gains {gains} refused: {result.reason}; keeping {self.controller.gains}")
 
     # --- messages ---
     def _on_gains(self, msg: Float64MultiArray) -> None:
