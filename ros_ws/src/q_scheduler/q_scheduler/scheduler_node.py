@@ -28,6 +28,7 @@ from typing import Any
 
 import rclpy
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
@@ -94,6 +95,10 @@ PARAMS = [
 LIVE_LEARNING = ("algorithm", "epsilon", "epsilon_decay", "epsilon_min", "alpha", "step_cap", "gamma",
                  "per_step_discount", "rule")
 """Learning parameters a running learner takes on at once (the others shape the Q-function, read at start)."""
+POLICY_PARAMS = {"fixed": frozenset({"policy", "k_foot", "kp_att", "kd_att"}), "random": frozenset({"policy", "seed"}),
+                 "learning": frozenset({"policy", *LIVE_LEARNING})}
+"""Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
+generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""
 
 
 def learner_config(v: dict[str, Any]) -> LearnerConfig:
@@ -136,7 +141,7 @@ class SchedulerNode(Node):
         self._published_stats = 0
         self._diverged = False  # the learner refused an update that would have made Q non-finite: save nothing more
         self._make_policy()
-        self.add_post_set_parameters_callback(lambda _params: self._on_parameters_set())
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.gains_pub = self.create_publisher(Float64MultiArray, hi.GAINS_TOPIC, hi.GAINS_QOS)
         self.stats_pub = self.create_publisher(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC, hi.SCHEDULER_STATS_QOS)
         self.q_values_pub = self.create_publisher(Float64MultiArray, hi.Q_VALUES_TOPIC, hi.Q_VALUES_QOS)
@@ -162,10 +167,14 @@ class SchedulerNode(Node):
             self.policy: GainsPolicy = self.learner
         elif v["policy"] == "random":
             self.policy = RandomGainsPolicy(seed=v["seed"])
+            if self._episode is not None:  # made mid-episode: draw from (seed, episode), as from its start
+                self.policy.begin_episode(self._episode)
         else:
             self.policy = FixedGainsPolicy(Gains(v["k_foot"], v["kp_att"], v["kd_att"]))
 
-    def _on_parameters_set(self) -> None:
+    def _on_parameters_set(self, params: list[Parameter]) -> None:
+        if not {p.name for p in params} & POLICY_PARAMS[self.values["policy"]]:
+            return
         previous = self.policy
         try:
             self._make_policy()
