@@ -57,6 +57,15 @@ class InitialCondition:
         return math.acos(math.cos(self.roll) * math.cos(self.pitch))
 
 
+def _draw(rng: np.random.Generator, tilt_sd: float, max_tilt: float, drop_range: tuple[float, float],
+          speed_sd: float) -> InitialCondition:
+    """The next condition from ``rng`` (always the same number of draws of each kind, in the same order)."""
+    roll, pitch = np.clip(rng.normal(0.0, tilt_sd, size=2), -max_tilt, max_tilt)
+    drop = rng.uniform(*drop_range)
+    vx, vy = rng.normal(0.0, speed_sd, size=2) if speed_sd > 0 else (0.0, 0.0)
+    return InitialCondition(roll=float(roll), pitch=float(pitch), drop_height=float(drop), vx=float(vx), vy=float(vy))
+
+
 def sample_initial_conditions(
     n: int,
     seed: int | Sequence[int],
@@ -72,20 +81,46 @@ def sample_initial_conditions(
     if n < 0:
         raise ValueError(f"n must be >= 0, got {n}")
     rng = np.random.default_rng(seed)
-    conditions = []
-    for _ in range(n):
-        roll, pitch = np.clip(rng.normal(0.0, tilt_sd, size=2), -max_tilt, max_tilt)
-        drop = rng.uniform(*drop_range)
-        vx, vy = rng.normal(0.0, speed_sd, size=2) if speed_sd > 0 else (0.0, 0.0)
-        conditions.append(
-            InitialCondition(roll=float(roll), pitch=float(pitch), drop_height=float(drop), vx=float(vx), vy=float(vy))
-        )
-    return conditions
+    return [_draw(rng, tilt_sd, max_tilt, drop_range, speed_sd) for _ in range(n)]
+
+
+class ConditionStream:
+    """Condition ``i`` of ``sample_initial_conditions(i + 1, seed, ...)`` without drawing the ``i`` before it
+    again: asked for increasing indices (one per episode), each costs one draw; only an index behind the
+    last one asked starts the generator over."""
+
+    def __init__(self, seed: int | Sequence[int], tilt_sd: float = TILT_SD, max_tilt: float = MAX_TILT,
+                 drop_range: tuple[float, float] = DROP_RANGE, speed_sd: float = 0.0) -> None:
+        self._seed = seed
+        self._shape = (tilt_sd, max_tilt, drop_range, speed_sd)
+        self.draws = 0  # conditions drawn so far (over restarts): what an episode costs
+        self._restart()
+
+    def _restart(self) -> None:
+        self._rng = np.random.default_rng(self._seed)
+        self._index, self._last = -1, None
+
+    def __getitem__(self, index: int) -> InitialCondition:
+        if index < 0:
+            raise IndexError(f"condition index must be >= 0, got {index}")
+        if index < self._index:
+            self._restart()
+        while self._index < index:
+            self._last = _draw(self._rng, *self._shape)
+            self._index += 1
+            self.draws += 1
+        assert self._last is not None
+        return self._last
 
 
 def training_set(n: int = N_TRAIN) -> list[InitialCondition]:
     """The fixed training conditions."""
     return sample_initial_conditions(n, TRAIN_SEED, speed_sd=SET_SPEED_SD)
+
+
+def training_stream() -> ConditionStream:
+    """The training conditions as an endless stream (condition i = ``training_set(i + 1)[i]``)."""
+    return ConditionStream(TRAIN_SEED, speed_sd=SET_SPEED_SD)
 
 
 def test_set() -> list[InitialCondition]:

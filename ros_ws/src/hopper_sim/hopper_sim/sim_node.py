@@ -189,6 +189,7 @@ class SimNode(Node):
         self._reset_requested = False
         self._paused = bool(self.values["start_paused"])
         self._now_ns = 0
+        self._training = sets.training_stream()
         self.clock_pub = self.create_publisher(Clock, hi.CLOCK_TOPIC, hi.CLOCK_QOS)
         self.joints_pub = self.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
         self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
@@ -310,7 +311,7 @@ class SimNode(Node):
             test = sets.test_set()
             return test[index % len(test)]
         if v["conditions"] == "train":
-            return sets.training_set(index + 1)[index]
+            return self._training[index]  # one draw per episode, not index + 1
         if v["conditions"] == "random":
             return sample_initial_conditions(1, [v["seed"], index], speed_sd=sets.SET_SPEED_SD)[0]
         return InitialCondition(roll=v["ic_roll"], pitch=v["ic_pitch"], drop_height=v["ic_drop_height"],
