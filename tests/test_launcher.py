@@ -61,3 +61,17 @@ def test_learn_expands_the_home_directory(monkeypatch, tmp_path):
     monkeypatch.setenv("HOME", str(tmp_path))
     args = argparse.Namespace(mode=None, episodes=None, gui=False, learn="~/q.npz", set=None)
     assert f"checkpoint_path:={tmp_path / 'q.npz'}" in _node_args(args)["q_scheduler"]
+
+
+def test_a_node_whose_launcher_is_gone_does_not_start():
+    """A node follows the launcher named in its environment (it asks for SIGTERM when that process dies); if
+    that process is not its parent any more, the launcher died before the node could ask: it must not start."""
+    from hopper_bringup.launcher import find_executable
+    from hopper_ros.node_tools import LAUNCHER_PID_ENV
+
+    node = str(find_executable("q_scheduler", "q_scheduler_node"))
+    not_the_parent = "1"
+    run = subprocess.run([node], env={**graph_environment(), LAUNCHER_PID_ENV: not_the_parent}, capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 1 and "the launcher (pid 1) that started this node is gone" in run.stderr, run.stderr
+    assert "Traceback" not in run.stderr

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hopper_bringup.config import NODES
+from hopper_ros.node_tools import LAUNCHER_PID_ENV
 
 RESPAWN_DELAY_S = 1.0
 QUICK_DEATH_S = 10.0
@@ -39,14 +40,6 @@ def find_executable(package: str, executable: str) -> Path:
             return candidate
     raise FileNotFoundError(f"executable {executable} of package {package} not found under "
                             f"{', '.join(str(Path(p) / 'lib' / package) for p in prefixes)}")
-
-
-def _die_with_parent() -> None:
-    """In the child, before exec: get SIGTERM if the launcher dies, even by SIGKILL (Linux prctl)."""
-    import ctypes
-
-    pr_set_pdeathsig = 1
-    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 def graph_environment(base: dict[str, str] | None = None) -> dict[str, str]:
@@ -96,9 +89,12 @@ class Launcher:
             self.procs.append(self._spawn(name, command))
 
     def _spawn(self, name: str, command: list[str]) -> NodeProcess:
-        process = subprocess.Popen(command, env=self.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                   stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1,
-                                   preexec_fn=_die_with_parent)
+        # each node follows this process (hopper_ros.node_tools.follow_launcher): it asks for SIGTERM when the
+        # launcher dies, itself, after exec (a preexec_fn is unsafe in a threaded process). The kernel ties that
+        # request to the thread that started the node, so call this from a thread that lives as long as the graph.
+        env = dict(self.env, **{LAUNCHER_PID_ENV: str(os.getpid())})
+        process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                   stdin=subprocess.DEVNULL, start_new_session=True, text=True, bufsize=1)
         node = NodeProcess(name, command, process)
         node.reader = threading.Thread(target=self._pump, args=(node,), daemon=True)
         node.reader.start()

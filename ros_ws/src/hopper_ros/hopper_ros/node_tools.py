@@ -131,6 +131,24 @@ class StopRequest:
 
 STOP = StopRequest()
 
+LAUNCHER_PID_ENV = "HOPPER_LAUNCHER_PID"
+"""Set by ``hopper launch`` for its nodes: the launcher's process id (see :func:`follow_launcher`)."""
+
+
+def follow_launcher() -> bool:
+    """A node started by ``hopper launch`` asks the kernel for SIGTERM when the launcher dies, even by
+    SIGKILL (Linux ``PR_SET_PDEATHSIG``), so no node outlives it. Done here, after exec, because the launcher
+    is threaded and a ``preexec_fn`` is unsafe there. Returns False if the launcher is already gone (this
+    process was re-parented before the request took hold): the node should not start."""
+    launcher = os.environ.get(LAUNCHER_PID_ENV)
+    if not launcher or not sys.platform.startswith("linux"):
+        return True
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    return str(os.getppid()) == launcher
+
 
 def check_stop() -> None:
     """Raise ExternalShutdownException if Ctrl-C/SIGTERM came (call in every wait; a flag test, so cheap enough
@@ -152,6 +170,10 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
     from rclpy.signals import SignalHandlerOptions
 
     STOP.install()
+    if not follow_launcher():
+        print(f"the launcher (pid {os.environ[LAUNCHER_PID_ENV]}) that started this node is gone: not starting",
+              file=sys.stderr, flush=True)
+        return 1
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = SingleThreadedExecutor()
