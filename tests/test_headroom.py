@@ -21,7 +21,8 @@ def test_headroom_separates_better_fixed_gains_from_choosing_by_start():
     fallen = np.array([[False, True, False], [False, False, False], [False, True, True]])
     s = headroom_tool.headroom(totals, fallen, gains)
     assert s["atr_hand_tuned"] == 1000.0 / 3 and s["falls_hand_tuned"] == 1
-    assert s["best_fixed_on_grid"] == str(gains[1]) and s["atr_best_fixed_on_grid"] == 1375.0 / 3
+    assert s["best_fixed_on_grid"] == {"k_foot": 0.1, "kp_att": 10.0, "kd_att": 0.6}
+    assert s["atr_best_fixed_on_grid"] == 1375.0 / 3
     assert s["atr_per_start_oracle"] == (500.0 + 480.0 + 405.0) / 3
     assert s["falls_per_start_oracle"] == 0 and s["hand_tuned_falls_avoidable"] == 1
     assert s["starts_where_every_gain_vector_falls"] == 0

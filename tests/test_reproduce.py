@@ -31,6 +31,8 @@ def test_the_run_writes_summary_table_cases_and_figures(tiny_run):
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk == summary
     assert summary["n_seeds"] == 2 and summary["n_test_cases"] == 4 and summary["wall_s"] > 0
+    per_seed = on_disk["best_fixed_gains_per_seed"]  # data, not JSON inside a string
+    assert len(per_seed) == 2 and all(set(g) == {"k_foot", "kp_att", "kd_att"} for g in per_seed)
     for m in METHODS:
         assert summary[f"atr_{m}_ci_low"] <= summary[f"atr_{m}"] <= summary[f"atr_{m}_ci_high"], m
         assert 0.0 <= summary[f"fall_rate_{m}"] <= 1.0

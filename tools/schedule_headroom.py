@@ -46,7 +46,7 @@ def headroom(totals: np.ndarray, fallen: np.ndarray, gains: list[Gains]) -> dict
         "starts": totals.shape[1], "gain_vectors": totals.shape[0],
         "atr_hand_tuned": float(totals[hand].mean()), "falls_hand_tuned": int(hand_falls.sum()),
         "atr_best_fixed_on_grid": float(totals[best].mean()), "falls_best_fixed_on_grid": int(fallen[best].sum()),
-        "best_fixed_on_grid": str(gains[best]),
+        "best_fixed_on_grid": gains[best].as_dict(),
         "atr_per_start_oracle": float(oracle.mean()),
         "falls_per_start_oracle": int(fallen[np.argmax(totals, axis=0), np.arange(totals.shape[1])].sum()),
         "starts_where_every_gain_vector_falls": int(fallen.all(axis=0).sum()),

@@ -47,6 +47,10 @@ class Gains:
     def as_array(self) -> np.ndarray:
         return np.array([self.k_foot, self.kp_att, self.kd_att])
 
+    def as_dict(self) -> dict[str, float]:
+        """By name, e.g. for a JSON results file."""
+        return {name: float(getattr(self, name)) for name in GAIN_NAMES}
+
     @classmethod
     def from_array(cls, values: np.ndarray) -> Gains:
         values = np.asarray(values, dtype=float)

@@ -37,7 +37,7 @@ import numpy as np
 from hopper_core.batch import TRANSITION_FIELDS, Transitions, batch_pass, fitted_q_iteration, transitions_from_episodes
 from hopper_core.evaluation import Evaluation, evaluate_deterministic, evaluate_many, run_episodes
 from hopper_core.experiment_cli import at_least_one, experiment_config, experiment_parser, run_and_show
-from hopper_core.gains import HAND_TUNED
+from hopper_core.gains import HAND_TUNED, Gains
 from hopper_core.initial_conditions import SET_SPEED_SD, TRAIN_SEED, sample_initial_conditions, test_set
 from hopper_core.policy import FixedGainsPolicy, GainsPolicy, GreedyQPolicy, RandomGainsPolicy
 from hopper_core.qfunction import RBFQFunction
@@ -265,7 +265,7 @@ def write_outputs(config: ReproduceConfig, out_dir: Path, hand: Evaluation, seed
                         f"diff_{m}_vs_best_fixed_ci_low": vs_best.difference.low,
                         f"diff_{m}_vs_best_fixed_ci_high": vs_best.difference.high}
         rows.append((m, atr, fall, vs_hand, vs_best))
-    summary["best_fixed_gains_per_seed"] = json.dumps([s["best_fixed_gains"] for s in seeds])
+    summary["best_fixed_gains_per_seed"] = [Gains.from_array(s["best_fixed_gains"]).as_dict() for s in seeds]
     summary = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in summary.items()}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     _write_tables(out_dir, rows, totals, config, seeds, wall)

@@ -1,0 +1,26 @@
+"""The committed results files are plain JSON data: numbers, arrays and objects, never JSON or reprs in strings."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def strings(value, where=""):
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from strings(item, f"{where}.{key}")
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            yield from strings(item, f"{where}[{i}]")
+    elif isinstance(value, str):
+        yield where, value
+
+
+@pytest.mark.parametrize("path", sorted(RESULTS.glob("*/summary.json")), ids=lambda p: p.parent.name)
+def test_a_summary_holds_no_encoded_data_in_strings(path):
+    encoded = [(where, text[:40]) for where, text in strings(json.loads(path.read_text()))
+               if text[:1] in "[{" or "(" in text]
+    assert not encoded, f"{path}: values stored as text: {encoded}"
