@@ -4,7 +4,8 @@ Timing (all in simulated time): physics at ``HopperParams.physics_rate_hz`` (1 k
 ``EpisodeConfig.control_rate_hz`` (200 Hz: each command holds for 5 physics steps), the reward every 10 ms.
 At each control tick, in this order: the bound tracker sees the true state and, at a liftoff, the policy
 is asked for the next gains; the controller computes its command from the measured state with the gains
-now in force; the simulation applies it and steps.
+now in force; the pushes due at this tick act (``EpisodeConfig.pushes``); the simulation applies the command
+and steps.
 
 :class:`BoundTracker` is the bookkeeping the ROS simulation node reuses: it detects bounds on the true
 state, adds up the reward of each bound and reports falls.
@@ -23,6 +24,7 @@ from hopper_core.initial_conditions import InitialCondition
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
 from hopper_core.phase import LIFTOFF, PhaseDetector
 from hopper_core.policy import BoundRecord, GainsPolicy, scheduler_state
+from hopper_core.pushes import Push, PushQueue
 from hopper_core.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, step_reward
 from hopper_core.sim import HopperSim
 from hopper_core.types import JointCommand, Observation
@@ -37,6 +39,7 @@ class EpisodeConfig:
     control_rate_hz: float = 200.0
     max_steps: int = EPISODE_STEPS
     reward_lambda: float = REWARD_LAMBDA
+    pushes: tuple[Push, ...] = ()  # horizontal disturbances of this episode (hopper_core.pushes)
 
     def __post_init__(self) -> None:
         if self.control_rate_hz <= 0 or self.control_rate_hz > self.robot.physics_rate_hz:
@@ -47,6 +50,8 @@ class EpisodeConfig:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
         _whole("physics steps per control tick", self.robot.physics_rate_hz / self.control_rate_hz)
         _whole("control ticks per 10 ms reward step", REWARD_PERIOD * self.control_rate_hz)
+        if not all(isinstance(p, Push) for p in self.pushes):
+            raise ValueError(f"pushes must be hopper_core.pushes.Push values, got {self.pushes!r}")
 
     @property
     def substeps(self) -> int:
@@ -169,6 +174,7 @@ class Episode:
         self._released = False
         self._pending: Decision | None = None
         self._true: Observation | None = None
+        self.pushes = PushQueue(config.pushes, 1.0 / config.control_rate_hz)
 
     def next_tick(self) -> Tick | None:
         """Read the state at the start of the next tick; None once the episode is over."""
@@ -203,6 +209,10 @@ class Episode:
         if self._pending is not None:
             raise RuntimeError("a gain decision is pending: call decide() first")
         sim, config = self.sim, self.config
+        kick, force = self.pushes.at_tick(sim.time_ns)
+        if kick is not None:
+            sim.push_velocity(*kick)
+        sim.hold_push_force(*force)
         sim.command(command)
         sim.step(config.substeps)
         self.tick_in_step += 1

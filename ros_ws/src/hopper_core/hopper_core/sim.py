@@ -92,6 +92,7 @@ class HopperSim:
         self._observed: tuple[int, Observation] | None = None  # (steps, observation) of the last read
         self._shin = JOINT_NAMES.index("leg")
         self._command = SAFE_COMMAND
+        self._push_force = (0.0, 0.0)  # N, world x y, on the body's centre of mass every physics step
         self.reset(InitialCondition())
 
     # --- lifecycle ---
@@ -150,6 +151,7 @@ class HopperSim:
         self.steps = 0
         self._observed = None
         self._command = SAFE_COMMAND
+        self._push_force = (0.0, 0.0)
         self._apply_hip_command()
         return self.observe()
 
@@ -214,19 +216,38 @@ class HopperSim:
         )
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` physics steps, applying spring, damper and thrust on the leg before each."""
+        """Advance ``n`` physics steps, applying spring, damper and thrust on the leg (and a push force on the
+        body, if one is held) before each."""
         p = self.params
         robot, shin, cid = self.robot, self._shin, self._cid
         k, b, preload = p.spring_stiffness, p.spring_damping, p.spring_preload
         extend = preload + self._command.leg_thrust
         get_state, set_motor, step = pybullet.getJointState, pybullet.setJointMotorControl2, pybullet.stepSimulation
         torque = pybullet.TORQUE_CONTROL
+        fx, fy = self._push_force
         for _ in range(n):
             q, qd = get_state(robot, shin, physicsClientId=cid)[:2]
             set_motor(robot, shin, torque, force=-(k * q + b * qd + extend), physicsClientId=cid)
+            if fx or fy:  # external forces last one step in PyBullet: applied again before each
+                centre = pybullet.getBasePositionAndOrientation(robot, physicsClientId=cid)[0]
+                pybullet.applyExternalForce(robot, -1, [fx, fy, 0.0], centre, pybullet.WORLD_FRAME,
+                                            physicsClientId=cid)
             step(physicsClientId=cid)
         self.steps += n
         self._observed = None
+
+    # --- pushes ---
+    def push_velocity(self, dvx: float, dvy: float) -> None:
+        """Change the robot's horizontal velocity by (dvx, dvy) m/s in the world frame, now (a sharp kick: the
+        base moves, the joints keep their rates, so every link gets the same change)."""
+        lin, ang = self._client.getBaseVelocity(self.robot)
+        self._client.resetBaseVelocity(self.robot, [lin[0] + dvx, lin[1] + dvy, lin[2]], list(ang))
+        self._observed = None
+
+    def hold_push_force(self, fx: float, fy: float) -> None:
+        """Apply a horizontal force (N, world x y) on the body's centre of mass in every physics step from now
+        until it is changed (0, 0 ends it; a reset ends it too)."""
+        self._push_force = (float(fx), float(fy))
 
     @property
     def time_ns(self) -> int:
@@ -273,6 +294,18 @@ class HopperSim:
             obs.time, obs.position, biased, obs.linear_velocity, obs.angular_velocity,
             obs.joint_positions, obs.joint_velocities,
         )
+
+    def centre_of_mass_velocity(self) -> np.ndarray:
+        """Velocity of the whole robot's centre of mass in the world frame, m/s (3,): what a push changes by
+        exactly impulse / total mass while the foot is off the ground."""
+        c = self._client
+        momentum = c.getDynamicsInfo(self.robot, -1)[0] * np.array(c.getBaseVelocity(self.robot)[0])
+        mass = c.getDynamicsInfo(self.robot, -1)[0]
+        for link in range(len(JOINT_NAMES)):
+            link_mass = c.getDynamicsInfo(self.robot, link)[0]
+            momentum += link_mass * np.array(c.getLinkState(self.robot, link, computeLinkVelocity=1)[6])
+            mass += link_mass
+        return momentum / mass
 
     def body_touches_ground(self) -> bool:
         """True if any link but the foot is in contact with the ground."""
