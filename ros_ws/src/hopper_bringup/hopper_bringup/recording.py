@@ -45,7 +45,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from hopper_ros import interfaces as hi
 
-DIAGNOSTICS_TOPIC = "/diagnostics"
+DIAGNOSTICS_TOPIC = hi.DIAGNOSTICS_TOPIC
 ROSOUT_TOPIC = "/rosout"
 PARAMETER_EVENTS_TOPIC = "/parameter_events"
 RECORD_DEPTH = 5000
@@ -145,7 +145,7 @@ GRAPH_TOPICS = (
     TopicSpec(hi.BOUND_TOPIC, "std_msgs/msg/Float64MultiArray", hi.BOUND_QOS, "labelled"),
     TopicSpec(hi.SCHEDULER_STATS_TOPIC, "std_msgs/msg/Float64MultiArray", hi.SCHEDULER_STATS_QOS),
     TopicSpec(hi.Q_VALUES_TOPIC, "std_msgs/msg/Float64MultiArray", hi.Q_VALUES_QOS, "labelled"),
-    TopicSpec(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", QoSProfile(depth=10), "front"),
+    TopicSpec(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", hi.DIAGNOSTICS_QOS, "front"),
     TopicSpec(ROSOUT_TOPIC, "rcl_interfaces/msg/Log", _ROSOUT_QOS),
     TopicSpec(PARAMETER_EVENTS_TOPIC, "rcl_interfaces/msg/ParameterEvent", qos_profile_parameter_events),
 )

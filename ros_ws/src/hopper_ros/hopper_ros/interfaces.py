@@ -43,6 +43,9 @@ GAINS_TOPIC = "/hopper/gains"
 BOUND_TOPIC = "/hopper/bound"
 SCHEDULER_STATS_TOPIC = "/hopper/scheduler/stats"
 Q_VALUES_TOPIC = "/hopper/scheduler/q_values"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+PUSH_TOPIC = f"/{SIM_NODE}/push"
+IMPULSE_TOPIC = f"/{SIM_NODE}/impulse"
 RESET_SERVICE = f"/{SIM_NODE}/reset"
 PAUSE_SERVICE = f"/{SIM_NODE}/pause"
 
@@ -74,6 +77,11 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Rel
 SCHEDULER_STATS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """/hopper/scheduler/stats: one per episode; kept for late subscribers (a plot started mid-run sees the last 100)."""
+DIAGNOSTICS_QOS = QoSProfile(depth=10)
+"""/diagnostics: the counters of the simulation (after every episode), as ros2 diagnostics tools expect."""
+PUSH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+"""/hopper_sim/push and /hopper_sim/impulse (geometry_msgs/Vector3): a person's push, acting at the next tick."""
 Q_VALUES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 """/hopper/scheduler/q_values: one per decision of a learning scheduler."""

@@ -14,6 +14,11 @@ then every liftoff) it publishes /hopper/bound and takes the scheduler's answer 
 Episodes run one after another from the configured initial conditions; simulated time restarts at 0 with
 each episode (like a simulator reset). The counters are published on /diagnostics.
 
+Pushes: the ``pushes`` / ``random_pushes`` parameters give every episode its pushes (deterministic in lockstep:
+the same as ``hopper_core.episode.run_episode`` with the same ``EpisodeConfig.pushes``); a person pushes the
+running robot by publishing a ``geometry_msgs/Vector3`` on /hopper_sim/push (velocity change, m/s) or
+/hopper_sim/impulse (N s over ``push_duration_s``), along odom x and y; it acts at the next tick.
+
 Wear: the robot's runtime parameters in :data:`WEAR_PARAMS` (leg spring, hip actuator limits, foot friction,
 IMU attitude biases) are ROS parameters that can change on the running node (``hopper param set``); a change
 acts from the next physics step and stays for every later episode, as wear would.
@@ -32,6 +37,7 @@ from collections.abc import Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
@@ -49,6 +55,7 @@ from hopper_core.initial_conditions import InitialCondition, sample_initial_cond
 from hopper_core.model import JOINT_NAMES
 from hopper_core.params import DEFAULT_PARAMS, HopperParams
 from hopper_core.policy import scheduler_state
+from hopper_core.pushes import PUSH_KINDS, PUSH_UNITS, Push, PushConfig, PushKind, format_pushes, parse_pushes
 from hopper_core.schedule import GainSchedule
 from hopper_core.sim import RUNTIME_PARAMS, HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand
@@ -91,6 +98,19 @@ PARAMS = [
               0.0, 3600.0),
     ParamSpec("start_paused", False, "wait for a call of ~/pause (data: false) before the first episode, "
               "so recorders and test observers can connect first"),
+    ParamSpec("pushes", "", "pushes of every episode: 'T,X,Y; T,X,Y' (s after release; X Y along odom x y, "
+              "m/s of velocity change or N s of impulse, by push_kind), e.g. '1.0,0.5,0; 3.0,0,-0.8'; from the "
+              "next episode"),
+    ParamSpec("push_kind", "velocity", "what the pushes (fixed and random) are: velocity changes or force impulses",
+              choices=PUSH_KINDS),
+    ParamSpec("push_duration_s", 0.05, "an impulse is spread over this long (whole control ticks), s", 0.005, 1.0),
+    ParamSpec("random_pushes", 0, "random pushes per episode (uniform time, size and heading), drawn from "
+              "(push_seed, condition index)", 0, 1000),
+    ParamSpec("random_push_min", 0.5, "smallest random push, m/s or N s (by push_kind)", 0.0, 100.0),
+    ParamSpec("random_push_max", 1.0, "largest random push, m/s or N s (by push_kind)", 0.0, 100.0),
+    ParamSpec("random_push_from_s", 0.5, "random pushes fall between this time after release ...", 0.0, 1e6),
+    ParamSpec("random_push_to_s", 4.5, "... and this one, s", 0.0, 1e6),
+    ParamSpec("push_seed", 0, "random pushes: seed (condition index e draws from (push_seed, e))", 0, 2**31 - 1),
     ParamSpec("gui", False, "open the PyBullet GUI (needs a display)", read_only=True),
     ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
 ]
@@ -153,9 +173,19 @@ def _robot(values: dict) -> HopperParams:
     return DEFAULT_PARAMS.with_changes(**{spec.name: float(values[spec.name]) for spec in WEAR_PARAMS})
 
 
+def push_config(values: dict) -> PushConfig:
+    """The pushes of every episode from the node's parameters (raises ValueError naming the problem)."""
+    kind, duration = values["push_kind"], values["push_duration_s"]
+    return PushConfig(fixed=parse_pushes(values["pushes"], kind, duration), random_count=values["random_pushes"],
+                      random_size=(values["random_push_min"], values["random_push_max"]),
+                      random_window=(values["random_push_from_s"], values["random_push_to_s"]), kind=kind,
+                      duration=duration, seed=values["push_seed"])
+
+
 def _check(values: dict) -> str | None:
     try:
         EpisodeConfig(robot=_robot(values), control_rate_hz=values["control_rate_hz"], max_steps=values["max_steps"])
+        push_config(values)
     except ValueError as exc:
         return str(exc)
     return hi.joints_problem(values["joints"])
@@ -182,7 +212,7 @@ class SimNode(Node):
         self.schedule = GainSchedule(HAND_TUNED)
         self.log = RateLimitedLog(self.get_logger())
         self.counts = {"ticks": 0, "command_timeouts": 0, "late_ticks": 0, "bad_commands": 0,
-                       "gains_timeouts": 0, "episodes": 0, "falls": 0}
+                       "gains_timeouts": 0, "episodes": 0, "falls": 0, "pushes": 0}
         self._commands: dict[int, JointCommand] = {}
         self._last_command = SAFE_COMMAND
         self._last_command_at = time.monotonic()
@@ -194,7 +224,10 @@ class SimNode(Node):
         self.joints_pub = self.create_publisher(JointState, hi.JOINT_STATES_TOPIC, hi.STATE_QOS)
         self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
         self.bound_pub = self.create_publisher(Float64MultiArray, hi.BOUND_TOPIC, hi.BOUND_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, hi.DIAGNOSTICS_TOPIC, hi.DIAGNOSTICS_QOS)
+        self._run: Episode | None = None
+        for topic, kind in ((hi.PUSH_TOPIC, "velocity"), (hi.IMPULSE_TOPIC, "impulse")):
+            self.create_subscription(Vector3, topic, lambda msg, kind=kind: self._on_push(msg, kind), hi.PUSH_QOS)
         self.commands_sub = self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command,
                                                      hi.STATE_QOS)
         self._command_poller = SubscriptionPoller(self, [self.commands_sub])
@@ -244,6 +277,20 @@ class SimNode(Node):
             self.log.warn("bad gains", f"ignored a /hopper/gains message: {exc}")
             return
         self.schedule.offer(gains, tag)
+
+    def _on_push(self, msg: Vector3, kind: PushKind) -> None:
+        """A person's push (realtime or lockstep): acts at the next tick of the running episode."""
+        unit = PUSH_UNITS[kind]
+        values = (msg.x, msg.y, msg.z)
+        if not all(math.isfinite(v) for v in values) or msg.z != 0.0:
+            self.log.warn("bad push", f"ignored a push ({msg.x}, {msg.y}, {msg.z}) {unit}: pushes are horizontal "
+                                      "(z = 0) with finite x and y, along odom x and y")
+            return
+        if self._run is None or self._run.done:
+            self.log.warn("push between episodes", "ignored a push: no episode is running")
+            return
+        self._run.pushes.add(Push(self._now_ns * 1e-9, msg.x, msg.y, kind, self.values["push_duration_s"]))
+        self.get_logger().info(f"push ({msg.x}, {msg.y}) {unit} at {self._now_ns * 1e-9:.3f} s")
 
     def _on_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._reset_requested = True
@@ -319,7 +366,8 @@ class SimNode(Node):
 
     def _run_episode(self, executor: SingleThreadedExecutor, episode: int) -> None:
         ic = self._condition(episode)
-        run = Episode(self.sim, ic, self.config)
+        pushes = push_config(self.values).for_episode(self.values["first_condition"] + episode)
+        run = self._run = Episode(self.sim, ic, dataclasses.replace(self.config, pushes=pushes))
         self.schedule.restart(0)
         self._commands.clear()
         self._last_command = SAFE_COMMAND  # a new episode never reuses the last command of the previous one
@@ -327,7 +375,8 @@ class SimNode(Node):
         lockstep = self.values["mode"] == "lockstep"
         period = 1.0 / self.config.control_rate_hz
         next_deadline = time.monotonic()
-        self.get_logger().info(f"episode {episode}: {ic}")
+        self.get_logger().info(f"episode {episode}: {ic}" + (f"; pushes {format_pushes(pushes)} ({pushes[0].kind})"
+                                                             if pushes else ""))
         while (tick := run.next_tick()) is not None:
             check_stop()  # also when realtime falls behind and no wait below blocks
             self._now_ns = tick.time_ns
@@ -358,6 +407,7 @@ class SimNode(Node):
         ).to_msg())
         self.counts["episodes"] += 1
         self.counts["falls"] += int(run.fallen)
+        self.counts["pushes"] += len(run.pushes.applied)
         self.get_logger().info(f"episode {episode}: total reward {run.total:.2f} in {run.step} steps"
                                + (" (fell)" if run.fallen else ""))
         self._publish_diagnostics()
