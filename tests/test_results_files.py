@@ -19,8 +19,13 @@ def strings(value, where=""):
         yield where, value
 
 
+def strict(constant: str) -> None:
+    raise ValueError(f"{constant} is not JSON (use null for a missing number)")
+
+
 @pytest.mark.parametrize("path", sorted(RESULTS.glob("*/summary.json")), ids=lambda p: p.parent.name)
-def test_a_summary_holds_no_encoded_data_in_strings(path):
-    encoded = [(where, text[:40]) for where, text in strings(json.loads(path.read_text()))
+def test_a_summary_is_strict_json_with_no_encoded_data_in_strings(path):
+    data = json.loads(path.read_text(), parse_constant=strict)
+    encoded = [(where, text[:40]) for where, text in strings(data)
                if text[:1] in "[{" or "(" in text]
     assert not encoded, f"{path}: values stored as text: {encoded}"

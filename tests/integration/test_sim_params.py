@@ -8,6 +8,8 @@ import shutil
 import subprocess
 
 import pytest
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.launcher import find_executable
@@ -31,9 +33,10 @@ def signature(messages: list[hi.BoundMessage]) -> Signature:
     return tuple((m.bound, m.time_ns, round(m.reward, 9)) for m in messages)
 
 
-def reference(stiffness: float) -> tuple[Signature, float]:
-    """The same episode in-process with this leg spring: its signature and its mean complete-bound duration."""
-    robot = DEFAULT_PARAMS.with_changes(spring_stiffness=stiffness)
+def reference(stiffness: float, **body: float) -> tuple[Signature, float]:
+    """The same episode in-process with this leg spring (and body): its signature and its mean complete-bound
+    duration."""
+    robot = DEFAULT_PARAMS.with_changes(spring_stiffness=stiffness, **body)
     result = run_episode(FIXED, FixedGainsPolicy(), EpisodeConfig(robot=robot, max_steps=STEPS))
     bounds = result.bounds
     rows = [(i, round(b.start_time * 1e9), round(bounds[i - 1].reward if i else 0.0, 9)) for i, b in enumerate(bounds)]
@@ -141,3 +144,39 @@ def test_gui_opens_where_there_is_a_display():
         xvfb.wait(timeout=10)
     assert run.returncode == 2 and "did not appear within peer_timeout_s" in run.stderr, run
     assert "waiting for a controller" in run.stdout + run.stderr
+
+
+def test_a_body_change_set_on_the_running_sim_acts_from_the_next_episode_whole():
+    """hip_limit and body_mass are baked into the body: set mid-episode, the running episode finishes with the
+    old body and every later one runs the new body, exactly as in-process."""
+    body = {"hip_limit": 0.2, "body_mass": 14.0}
+    default, _ = reference(DEFAULT_PARAMS.spring_stiffness)
+    worn, _ = reference(DEFAULT_PARAMS.spring_stiffness, **body)
+    assert worn != default
+    overrides = {"hopper_sim": {"episodes": 0, "conditions": "fixed", "max_steps": STEPS,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0}}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        client = AsyncParameterClient(observer.node, hi.SIM_NODE)
+        observer.wait_for(client.services_are_ready, 30, "the simulation's parameter services")
+        observer.start_sim()
+        observer.wait_for(lambda: sum(b.done for b in bounds) >= 2 and not bounds[-1].done, 120,
+                          "two episodes with the nominal body, and the third one running")
+        future = client.set_parameters([Parameter(name, value=value) for name, value in body.items()])
+        observer.wait_for(future.done, 30, "the parameter set")
+        assert all(r.successful for r in future.result().results)
+        set_during = bounds[-1].episode
+        observer.wait_for(lambda: sum(b.done for b in bounds) >= set_during + 3, 120, "two more episodes")
+        log = "\n".join(graph.output)
+    assert "wear: hip_limit 0.7853981633974483 -> 0.2 rad (a new body from the next episode" in log
+    per_episode: dict[int, list[hi.BoundMessage]] = {}
+    for b in bounds:
+        per_episode.setdefault(b.episode, []).append(b)
+    finished = [e for e in sorted(per_episode) if per_episode[e][-1].done and per_episode[e][0].bound == 0]
+    kinds = "".join("D" if signature(per_episode[e]) == default else "W" if signature(per_episode[e]) == worn
+                    else "X" for e in finished)
+    # the set lands in episode 2 or later (the sim runs on meanwhile): no episode is cut through by it
+    assert re.fullmatch("D{3,}W{2,}", kinds), kinds

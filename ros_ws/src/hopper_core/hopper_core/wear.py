@@ -2,8 +2,9 @@
 
 The report's case for learning online: actuators and sensors wear, so the best gains change. Here, per seed,
 one sequence of training starts is run by each method on the same simulated robot; after
-``episodes_before`` episodes a wear profile is applied (default: leg spring stiffness -30%, hip torque limit
--40%, a 3 deg roll bias of the IMU) and the run goes on for ``episodes_after`` episodes. Methods:
+``episodes_before`` episodes a wear profile is applied (:class:`WearProfile`, any of the :data:`WEAR_ITEMS`;
+default :data:`DEFAULT_WEAR`: leg spring stiffness -30%, hip torque limit -40%, a 3 deg roll bias of the IMU)
+and the run goes on for ``episodes_after`` episodes. Methods:
 
 * ``hand_tuned``: the hand-tuned gains throughout;
 * ``batch_frozen``: the greedy schedule of the report's experiment 1 (batch-trained on that seed's
@@ -22,6 +23,7 @@ it), and 5 seeds x 4 methods x 250 episodes through the graph would take hours o
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -52,17 +54,96 @@ LABELS = {"hand_tuned": "hand-tuned gains", "batch_frozen": "batch-learned sched
 
 
 @dataclass(frozen=True)
-class WearProfile:
-    """How the robot changes at the wear point (scales of the nominal values, and an IMU bias)."""
+class WearItem:
+    """One way a robot wears: which parameter it changes, how, and the values a user may give."""
 
-    spring_scale: float = 0.7  # leg spring stiffness -30%
-    hip_torque_scale: float = 0.6  # hip actuator torque limit -40%
-    roll_bias_deg: float = 3.0  # IMU roll bias
+    field: str  # the HopperParams field
+    how: str  # "scale": the nominal value times the given factor; "add": plus the given amount (in ``unit``)
+    low: float
+    high: float
+    text: str  # as a results table names it
+    unit: str = ""  # of an added amount ("deg" is converted to rad)
+
+
+WEAR_ITEMS: dict[str, WearItem] = {
+    "spring": WearItem("spring_stiffness", "scale", 0.15, 3.0, "spring stiffness"),  # < 0.14: bottoms out
+    "damping": WearItem("spring_damping", "scale", 0.0, 20.0, "spring damping"),
+    "hip_torque": WearItem("hip_torque_limit", "scale", 0.02, 2.5, "hip torque limit"),
+    "hip_velocity": WearItem("hip_velocity_limit", "scale", 0.05, 2.5, "hip velocity limit"),
+    "hip_range": WearItem("hip_limit", "scale", 0.05, 1.9, "hip joint range"),
+    "body_mass": WearItem("body_mass", "scale", 0.2, 5.0, "body mass"),
+    "payload_kg": WearItem("body_mass", "add", 0.0, 50.0, "payload", "kg"),
+    "roll_bias_deg": WearItem("imu_roll_bias", "add", -20.0, 20.0, "IMU roll bias", "deg"),
+    "pitch_bias_deg": WearItem("imu_pitch_bias", "add", -20.0, 20.0, "IMU pitch bias", "deg"),
+}
+"""The wear a user can set (``hopper wear --profile NAME=VALUE,...``): factors of the nominal value, or amounts
+added to it. A scaled item is 1 and an added one 0 when unworn."""
+
+
+@dataclass(frozen=True)
+class WearProfile:
+    """How the robot changes at the wear point; every field is a :data:`WEAR_ITEMS` entry (unworn by default)."""
+
+    spring: float = 1.0
+    damping: float = 1.0
+    hip_torque: float = 1.0
+    hip_velocity: float = 1.0
+    hip_range: float = 1.0
+    body_mass: float = 1.0
+    payload_kg: float = 0.0
+    roll_bias_deg: float = 0.0
+    pitch_bias_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, item in WEAR_ITEMS.items():
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and item.low <= value <= item.high):
+                raise ValueError(f"wear {name}={value!r} is out of range [{item.low:g}, {item.high:g}]")
+
+    @classmethod
+    def parse(cls, text: str) -> WearProfile:
+        """From ``"spring=0.8,hip_torque=0.5,pitch_bias_deg=-4"``; raises ValueError naming a bad entry."""
+        values: dict[str, float] = {}
+        for entry in filter(None, (e.strip() for e in text.split(","))):
+            name, equals, value = (part.strip() for part in entry.partition("="))
+            if name not in WEAR_ITEMS:
+                raise ValueError(f"unknown wear {name!r}; the names are {', '.join(WEAR_ITEMS)}")
+            try:
+                if not equals:
+                    raise ValueError
+                values[name] = float(value)
+            except ValueError:
+                raise ValueError(f"wear {entry!r}: expected NAME=NUMBER, e.g. spring=0.8") from None
+        return cls(**values)
+
+    def changes(self) -> dict[str, float]:
+        """The worn items and their values (unworn ones left out), in :data:`WEAR_ITEMS` order."""
+        unworn = WearProfile()
+        return {name: getattr(self, name) for name in WEAR_ITEMS if getattr(self, name) != getattr(unworn, name)}
+
+    def describe(self) -> str:
+        """For a title or a table: "spring stiffness x0.8, IMU pitch bias -4 deg" ("no wear" if unworn)."""
+        parts = []
+        for name, value in self.changes().items():
+            item = WEAR_ITEMS[name]
+            parts.append(f"{item.text} x{value:g}" if item.how == "scale" else f"{item.text} {value:+g} {item.unit}")
+        return ", ".join(parts) or "no wear"
 
     def apply(self, params: HopperParams) -> HopperParams:
-        return params.with_changes(spring_stiffness=params.spring_stiffness * self.spring_scale,
-                                   hip_torque_limit=params.hip_torque_limit * self.hip_torque_scale,
-                                   imu_roll_bias=params.imu_roll_bias + math.radians(self.roll_bias_deg))
+        """``params`` worn by this profile (scaled items multiply, added items add; degrees become radians)."""
+        changed: dict[str, float] = {}
+        for name, value in self.changes().items():
+            item = WEAR_ITEMS[name]
+            current = changed.get(item.field, getattr(params, item.field))
+            if item.how == "scale":
+                changed[item.field] = current * value
+            else:
+                changed[item.field] = current + (math.radians(value) if item.unit == "deg" else value)
+        return params.with_changes(**changed)
+
+
+DEFAULT_WEAR = WearProfile(spring=0.7, hip_torque=0.6, roll_bias_deg=3.0)
+"""The project's default wear: leg spring stiffness -30%, hip torque limit -40%, a 3 deg IMU roll bias."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +153,7 @@ class WearConfig:
     episodes_after: int = 150
     block: int = 25  # episodes per reported block
     recovery_tolerance: float = 0.02  # recovered: trailing block mean >= (1 - tol) * pre-wear block mean
-    profile: WearProfile = field(default_factory=WearProfile)
+    profile: WearProfile = DEFAULT_WEAR
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     batch: ReproduceConfig = field(default_factory=ReproduceConfig)  # the frozen schedule's data and fit
     methods: tuple[str, ...] = METHODS
@@ -165,7 +246,7 @@ def summarise(config: WearConfig, runs: list[dict]) -> tuple[dict, list[list[str
                     f"{m}_return_last_block": last.mean, f"{m}_return_last_block_ci_low": last.low,
                     f"{m}_return_last_block_ci_high": last.high, f"{m}_fall_rate_before": fb.mean,
                     f"{m}_fall_rate_after": fa.mean, f"{m}_recovered_seeds": len(recovered),
-                    f"{m}_recovery_episodes_median": float(np.median(recovered)) if recovered else math.nan}
+                    f"{m}_recovery_episodes_median": float(np.median(recovered)) if recovered else None}
         blocks = [f"{r[:, w + i * b:w + (i + 1) * b].mean():.1f}" for i in range(n_blocks)]
         versus = "-"
         if reference is not None and m != "hand_tuned":  # paired: the same starts, the same robot
@@ -183,14 +264,14 @@ def summarise(config: WearConfig, runs: list[dict]) -> tuple[dict, list[list[str
 def write_outputs(config: WearConfig, out_dir: Path, runs: list[dict], wall: float) -> dict:
     out_dir.mkdir(parents=True, exist_ok=True)
     summary, rows = summarise(config, runs)
+    summary["wear_profile"] = config.profile.changes()
     summary["wall_s"] = round(wall, 1)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")  # every return and fall, to re-make the tables
     b, w = config.block, config.episodes_before
     p = config.profile
     blocks = [f"after {i * b + 1}-{(i + 1) * b}" for i in range(config.episodes_after // b)]
-    lines = [f"Wear after episode {w}: spring stiffness x{p.spring_scale}, hip torque limit x{p.hip_torque_scale}, "
-             f"IMU roll bias +{p.roll_bias_deg} deg. {len(config.seeds)} seeds; mean episode return (max 500) "
+    lines = [f"Wear after episode {w}: {p.describe()}. {len(config.seeds)} seeds; mean episode return (max 500) "
              f"with 95% bootstrap CIs over seeds and episodes; blocks of {b} episodes; recovered = trailing "
              f"{b}-episode mean back within {100 * config.recovery_tolerance:.0f}% of the method's own pre-wear "
              f"block (seeds, median episodes after the wear). Wall time {wall / 60:.1f} min.", "",
@@ -208,7 +289,13 @@ def write_outputs(config: WearConfig, out_dir: Path, runs: list[dict], wall: flo
     return summary
 
 
-def _plot(config: WearConfig, out_dir: Path, runs: list[dict]) -> None:
+COLOURS = {"hand_tuned": "tab:blue", "batch_frozen": "tab:orange", "sarsa": "tab:green", "q_learning": "tab:red"}
+"""One colour per method in both panels of the figure (the lower panel has no hand-tuned line of its own: its
+zero line is the hand-tuned gains, in their colour)."""
+
+
+def wear_figure(config: WearConfig, runs: list[dict]):  # -> matplotlib Figure (imported only when drawing)
+    """Returns over episodes (upper) and minus the hand-tuned gains on the same episodes (lower)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -221,19 +308,26 @@ def _plot(config: WearConfig, out_dir: Path, runs: list[dict]) -> None:
     for m in config.methods:
         r = _returns(runs, m).mean(axis=0)
         x = np.arange(window - 1, len(r))
-        ax.plot(x, np.convolve(r, kernel, mode="valid"), lw=1.8, label=LABELS[m])
+        ax.plot(x, np.convolve(r, kernel, mode="valid"), lw=1.8, label=LABELS[m], color=COLOURS[m])
         if reference is not None and m != "hand_tuned":
-            ax2.plot(x, np.convolve(r - reference, kernel, mode="valid"), lw=1.5, label=LABELS[m])
+            ax2.plot(x, np.convolve(r - reference, kernel, mode="valid"), lw=1.5, label=LABELS[m], color=COLOURS[m])
     for a in (ax, ax2):
         a.axvline(config.episodes_before - 0.5, color="k", ls="--", lw=1)
     ax.text(config.episodes_before + 1, ax.get_ylim()[0] + 5, "wear", fontsize=9)
-    ax2.axhline(0, color="tab:blue", lw=1)
+    ax2.axhline(0, color=COLOURS["hand_tuned"], lw=1)
     ax2.set_ylabel("minus hand-tuned\n(same episodes)")
     ax2.set_xlabel("episode")
     ax.set_ylabel(f"return, mean of {len(config.seeds)} seeds,\n{window}-episode average")
-    ax.set_title("Adaptation under wear: spring -30%, hip torque -40%, 3 deg roll bias")
+    ax.set_title(f"Adaptation under wear: {config.profile.describe()}", fontsize=10)
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
+    return fig
+
+
+def _plot(config: WearConfig, out_dir: Path, runs: list[dict]) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = wear_figure(config, runs)
     fig.savefig(out_dir / "wear_returns.png", dpi=110)
     plt.close(fig)
 
@@ -260,9 +354,42 @@ def main(argv: list[str] | None = None) -> int:
                                "online-learning gain schedules before and after wear.", Path("results/wear"),
                                cache_help="the reproduce cache (the frozen schedule's training data)",
                                seeds_help="number of seeds (default 5)")
+    names = ", ".join(f"{n} ({'x' if i.how == 'scale' else '+'}{i.unit or ''}, {i.low:g}..{i.high:g})"
+                      for n, i in WEAR_ITEMS.items())
+    parser.add_argument("--profile", help=f"the wear, NAME=VALUE,... (default: {DEFAULT_WEAR.describe()}); "
+                        f"names: {names}")
+    parser.add_argument("--at", type=int, help="episodes before the wear (default 100)")
+    parser.add_argument("--episodes", type=int, help="episodes in all, before and after the wear (default 250)")
+    parser.add_argument("--block", type=int, help="episodes per reported block (default 25)")
     args = parser.parse_args(argv)
-    run_and_show(run, experiment_config(parser, args, WearConfig), args, args.cache)
+    try:
+        config = wear_options(args, experiment_config(parser, args, WearConfig))
+    except ValueError as exc:
+        print(f"hopper wear: {exc}", file=sys.stderr)
+        return 2
+    run_and_show(run, config, args, args.cache)
     return 0
+
+
+def wear_options(args: argparse.Namespace, config: WearConfig) -> WearConfig:
+    """``--profile``, ``--at``, ``--episodes`` and ``--block`` applied to ``config``; raises ValueError naming
+    a bad value."""
+    for option in ("at", "episodes", "block"):
+        if getattr(args, option) is not None and getattr(args, option) < 1:
+            raise ValueError(f"--{option} must be >= 1, got {getattr(args, option)}")
+    if args.profile is not None:
+        try:
+            config = replace(config, profile=WearProfile.parse(args.profile))
+        except ValueError as exc:
+            raise ValueError(f"--profile: {exc}") from None
+    before = args.at or config.episodes_before
+    total = args.episodes or before + config.episodes_after
+    if total <= before:
+        raise ValueError(f"--episodes ({total}) must be more than --at ({before}): some episodes must follow the wear")
+    block = args.block or min(config.block, before, total - before)
+    if block > before or block > total - before:
+        raise ValueError(f"--block ({block}) must fit before the wear ({before}) and after it ({total - before})")
+    return replace(config, episodes_before=before, episodes_after=total - before, block=block)
 
 
 if __name__ == "__main__":

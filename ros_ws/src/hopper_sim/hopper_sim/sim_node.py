@@ -57,7 +57,7 @@ from hopper_core.params import DEFAULT_PARAMS, HopperParams
 from hopper_core.policy import scheduler_state
 from hopper_core.pushes import PUSH_KINDS, PUSH_UNITS, Push, PushConfig, PushKind, format_pushes, parse_pushes
 from hopper_core.schedule import GainSchedule
-from hopper_core.sim import RUNTIME_PARAMS, HopperSim
+from hopper_core.sim import RUNTIME_PARAMS, URDF_FIELDS, HopperSim
 from hopper_core.types import SAFE_COMMAND, JointCommand
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
@@ -133,11 +133,20 @@ WEAR_PARAMS = [
     ParamSpec("imu_pitch_bias", _D.imu_pitch_bias, "wear: bias added to the measured body pitch, rad", -0.35, 0.35),
 ]
 """Runtime robot parameters (a subset of :data:`hopper_core.sim.RUNTIME_PARAMS`), defaults from DEFAULT_PARAMS."""
+BODY_PARAMS = [
+    ParamSpec("hip_limit", _D.hip_limit, "wear: +- range of both hip joints, rad (a new body: from the next "
+              "episode)", 0.05, 1.5),
+    ParamSpec("body_mass", _D.body_mass, "wear or payload: body mass, kg (a new body: from the next episode)",
+              1.0, 100.0),
+]
+"""Robot parameters baked into the body (:data:`hopper_core.sim.URDF_FIELDS`): they act from the next episode."""
 WEAR_UNITS = {"spring_stiffness": "N/m", "spring_damping": "N s/m", "hip_torque_limit": "N m",
-              "hip_velocity_limit": "rad/s", "foot_friction": "", "imu_roll_bias": "rad", "imu_pitch_bias": "rad"}
-if not {s.name for s in WEAR_PARAMS} <= RUNTIME_PARAMS or set(WEAR_UNITS) != {s.name for s in WEAR_PARAMS}:
-    raise ImportError("WEAR_PARAMS must be runtime parameters of HopperSim, each with a unit in WEAR_UNITS")
-PARAMS += WEAR_PARAMS
+              "hip_velocity_limit": "rad/s", "foot_friction": "", "imu_roll_bias": "rad", "imu_pitch_bias": "rad",
+              "hip_limit": "rad", "body_mass": "kg"}
+if not ({s.name for s in WEAR_PARAMS} <= RUNTIME_PARAMS and {s.name for s in BODY_PARAMS} <= URDF_FIELDS
+        and set(WEAR_UNITS) == {s.name for s in WEAR_PARAMS + BODY_PARAMS}):
+    raise ImportError("WEAR_PARAMS must be runtime and BODY_PARAMS body parameters of HopperSim, each with a unit")
+PARAMS += WEAR_PARAMS + BODY_PARAMS
 
 
 def _display_problem(display: str | None) -> str | None:
@@ -170,7 +179,7 @@ def _display_problem(display: str | None) -> str | None:
 
 def _robot(values: dict) -> HopperParams:
     """The robot with the wear parameters' values (validated: raises ValueError)."""
-    return DEFAULT_PARAMS.with_changes(**{spec.name: float(values[spec.name]) for spec in WEAR_PARAMS})
+    return DEFAULT_PARAMS.with_changes(**{spec.name: float(values[spec.name]) for spec in WEAR_PARAMS + BODY_PARAMS})
 
 
 def push_config(values: dict) -> PushConfig:
@@ -205,7 +214,7 @@ class SimNode(Node):
             self.sim = HopperSim(self.config.robot, gui=v["gui"])
         except RuntimeError as exc:
             raise ValueError(f"{hi.SIM_NODE}: gui:=true: {exc}") from None
-        worn = {s.name: v[s.name] for s in WEAR_PARAMS if v[s.name] != s.default}
+        worn = {s.name: v[s.name] for s in WEAR_PARAMS + BODY_PARAMS if v[s.name] != s.default}
         if worn:
             self.get_logger().info(f"robot wear from the start: {worn}")
         self.add_post_set_parameters_callback(self._on_parameters_set)
@@ -244,17 +253,20 @@ class SimNode(Node):
     def _on_parameters_set(self, params: list[Parameter]) -> None:
         """Apply accepted wear parameters to the live robot (between ticks: callbacks run between them) and to
         the config, so the next episodes keep them; log each change."""
+        old = self.config.robot
         changes = {p.name: float(p.value) for p in params if p.name in WEAR_UNITS}
-        old = self.sim.params
         changes = {name: value for name, value in changes.items() if getattr(old, name) != value}
         if not changes:
             return
-        robot = self.sim.set_params(**changes)
-        self.config = dataclasses.replace(self.config, robot=robot)
+        runtime = {name: value for name, value in changes.items() if name in RUNTIME_PARAMS}
+        if runtime:
+            self.sim.set_params(**runtime)
+        self.config = dataclasses.replace(self.config, robot=old.with_changes(**changes))
         for name, value in changes.items():
             unit = f" {WEAR_UNITS[name]}" if WEAR_UNITS[name] else ""
+            when = "from the next physics step" if name in runtime else "a new body from the next episode"
             self.get_logger().info(f"wear: {name} {getattr(old, name)!r} -> {value!r}{unit} "
-                                   f"(from the next physics step, kept across episodes)")
+                                   f"({when}, kept across episodes)")
 
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
