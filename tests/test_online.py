@@ -208,6 +208,12 @@ def test_checkpoint_round_trip_continues_the_same_learner(tmp_path):
     # a config given to resume wins over the saved one; the counters still come from the file
     tuned = OnlineLearner.resume(path, LearnerConfig(n_kernels=5, warmup_bounds=8, alpha=0.1))
     assert tuned.config.alpha == 0.1 and tuned.total_updates == int(float(tuned.q.settings["online_total_updates"]))
+    # where a resumed run's training starts continue
+    assert OnlineLearner.episodes_in(path) == learner.episodes_seen - 3 > 0
+    assert OnlineLearner.episodes_in(tmp_path / "missing.npz") is None
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    assert OnlineLearner.episodes_in(tmp_path / "junk.npz") is None
+    assert OnlineLearner.episodes_in(tiny_q().save(tmp_path / "batch.npz")) is None  # a Q-function, no learner
 
 
 def test_a_corrupt_checkpoint_is_refused_with_a_clear_error(tmp_path):

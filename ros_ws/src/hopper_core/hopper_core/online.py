@@ -503,6 +503,16 @@ class OnlineLearner(GainsPolicy):
         self.q.settings.update(self.state_settings())
         return self.q.save(Path(path))
 
+    @staticmethod
+    def episodes_in(path: Path) -> int | None:
+        """How many episodes the learner of a checkpoint has begun (None: no readable checkpoint there), so a
+        resumed run can continue with the training starts that follow instead of the ones it has seen."""
+        try:
+            settings = RBFQFunction.load(Path(path)).settings
+            return int(float(settings[SETTINGS_PREFIX + "episodes_seen"]))
+        except (QFileError, KeyError, ValueError):
+            return None
+
     @classmethod
     def resume(cls, path: Path, config: LearnerConfig | None = None) -> OnlineLearner:
         """A learner that continues from a checkpoint (or any Q-function file: then counters start at 0).
