@@ -102,8 +102,22 @@ def test_averaging_fitted_q_iteration_is_a_gamma_contraction(data):
 def test_ridge_fitted_q_iteration_runs_and_bad_fits_are_named(data):
     _, t = data
     q = RBFQFunction.fit(t.states, t.actions, n_kernels=10, seed=0, kernel_norm="none")
-    changes = fitted_q_iteration(q, t, iterations=3, fit="ridge")
-    assert len(changes) == 3 and np.all(np.isfinite(q.weights)) and np.any(q.weights != 0)
+    assert np.all(q.weights == 0)
+    kernels = q.pair_features(t.states, t.actions)
+    gram = kernels.T @ kernels
+    lam = 1e-3 * np.mean(np.diag(gram))  # the default ridge, relative to the mean diagonal of K^T K
+
+    def solves_the_ridge_problem(weights: np.ndarray, targets: np.ndarray) -> bool:
+        """argmin_w |K w - y|^2 + lam |w|^2: the gradient K^T (K w - y) + lam w vanishes there."""
+        gradient = kernels.T @ (kernels @ weights - targets) + lam * weights
+        return bool(np.abs(gradient).max() <= 1e-9 * np.abs(kernels.T @ targets).max())
+
+    changes = fitted_q_iteration(q, t, iterations=1, fit="ridge")  # from Q = 0 the targets are the rewards
+    assert solves_the_ridge_problem(q.weights, t.rewards) and changes == [np.abs(q.weights).max()]
+    targets = bellman_targets(q, t)  # from the Q just fitted: the next iteration fits these
+    before = q.weights.copy()
+    changes = fitted_q_iteration(q, t, iterations=1, fit="ridge")
+    assert solves_the_ridge_problem(q.weights, targets) and changes == [np.abs(q.weights - before).max()]
     with pytest.raises(ValueError, match="fit must be one of"):
         fitted_q_iteration(q, t, fit="lasso")
 

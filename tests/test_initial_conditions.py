@@ -13,6 +13,17 @@ def test_sets_regenerate_bit_for_bit():
     assert sets.test_set() == sets.test_set()
     assert sets.training_set() == sets.training_set()
     assert len(sets.test_set()) == 30
+    # and the same as when the committed results were made (a change of seed, order or generator shows here;
+    # the first test start is the one of the README's demo table)
+    assert sets.test_set()[0] == InitialCondition(roll=0.14401863292401365, pitch=0.09321859940987402,
+                                                  drop_height=0.1722636245064278, vx=-0.3391800585646621,
+                                                  vy=0.3713983750595835)
+    assert sets.test_set()[-1] == InitialCondition(roll=0.2126514626406306, pitch=MAX_TILT,
+                                                   drop_height=0.17041375584495208, vx=-1.254769736942297,
+                                                   vy=-0.4024289711693083)
+    assert sets.training_set(1)[0] == InitialCondition(roll=-0.102719808466603, pitch=-0.3060901202915406,
+                                                       drop_height=0.15300744010133305, vx=0.21249497016850272,
+                                                       vy=-0.22060951010449178)
 
 
 def test_training_and_test_sets_are_disjoint():

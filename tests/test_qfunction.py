@@ -86,12 +86,14 @@ def test_targets_and_semi_mdp_discount():
 
 def test_candidates_are_centre_gains_plus_hand_tuned_within_safe_ranges():
     mean, scale = np.zeros(9), np.ones(9)
+    mean[6:], scale[6:] = [0.02, 10.0, 0.1], [0.5, 2.0, 1.0]  # the centres are standardised, gains parts included
     centres = np.zeros((3, 9))
-    centres[:, 6:] = [[0.1, 20.0, 0.5], [9.0, -5.0, 0.2], [0.1, 20.0, 0.5]]  # one out of range, one repeated
+    # in gains: (0.1, 20, 0.5), (9, -5, 0.2) which is out of range, and (0.1, 20, 0.5) again
+    centres[:, 6:] = [[0.16, 5.0, 0.4], [17.96, -7.5, 0.1], [0.16, 5.0, 0.4]]
     cands = candidate_actions(centres, mean, scale)
-    assert HAND_TUNED.as_array().tolist() in cands.tolist()
-    assert len(cands) == 3
-    assert cands[:, 0].max() <= GAIN_RANGES["k_foot"][1] and cands[:, 1].min() >= GAIN_RANGES["kp_att"][0]
+    # de-standardised, the hand-tuned gains added, clipped to the safe ranges, each once (sorted)
+    expected = [HAND_TUNED.as_array(), [0.1, 20.0, 0.5], [GAIN_RANGES["k_foot"][1], GAIN_RANGES["kp_att"][0], 0.2]]
+    assert cands.shape == (3, 3) and np.allclose(cands, expected, rtol=0, atol=1e-12), cands
 
 
 def small_q(seed: int = 0, kernel_norm: str = "none") -> RBFQFunction:

@@ -33,14 +33,24 @@ def test_the_run_writes_summary_table_cases_and_figures(tiny_run):
     assert summary["n_seeds"] == 2 and summary["n_test_cases"] == 4 and summary["wall_s"] > 0
     per_seed = on_disk["best_fixed_gains_per_seed"]  # data, not JSON inside a string
     assert len(per_seed) == 2 and all(set(g) == {"k_foot", "kp_att", "kd_att"} for g in per_seed)
-    for m in METHODS:
-        assert summary[f"atr_{m}_ci_low"] <= summary[f"atr_{m}"] <= summary[f"atr_{m}_ci_high"], m
-        assert 0.0 <= summary[f"fall_rate_{m}"] <= 1.0
-    assert summary["diff_learned_exp1_vs_best_fixed_ci_low"] <= summary["diff_learned_exp1_vs_best_fixed"]
     rows = list(csv.DictReader((out / "results.csv").read_text().splitlines()))
     assert [r["method"] for r in rows] == list(METHODS)
     cases = list(csv.reader((out / "per_case.csv").read_text().splitlines()))
     assert len(cases) == 1 + 1 + 2 * (len(METHODS) - 1)  # header, hand-tuned once, every other method per seed
+    per_case = {m: np.array([[float(v) for v in row[2:]] for row in cases[1:] if row[0] == m]) for m in METHODS}
+    for m, row in zip(METHODS, rows, strict=True):
+        # the ATR is the mean total reward over the seeds and test cases of per_case.csv, the same in every file
+        assert per_case[m].shape == (1 if m == "hand_tuned" else 2, 4), m
+        assert summary[f"atr_{m}"] == pytest.approx(per_case[m].mean(), abs=1e-3), m
+        assert float(row["atr"]) == pytest.approx(summary[f"atr_{m}"], abs=1e-4), m
+        assert summary[f"atr_{m}_ci_low"] <= summary[f"atr_{m}"] <= summary[f"atr_{m}_ci_high"], m
+        # a fall rate is a count of falls over those episodes
+        falls = summary[f"fall_rate_{m}"] * per_case[m].size
+        assert falls == pytest.approx(round(falls), abs=1e-3) and 0 <= round(falls) <= per_case[m].size, m
+    # the paired difference is the mean per-case difference of the two methods (same seed, same case)
+    difference = per_case["learned_exp1"] - per_case["best_fixed"]
+    assert summary["diff_learned_exp1_vs_best_fixed"] == pytest.approx(difference.mean(), abs=1e-3)
+    assert summary["diff_learned_exp1_vs_best_fixed_ci_low"] <= summary["diff_learned_exp1_vs_best_fixed"]
     assert "| method | ATR |" in (out / "results.md").read_text()
     for fig in ("fig2_exp1.png", "fig3_exp2.png"):
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / fig).stat().st_size > 10_000

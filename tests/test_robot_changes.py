@@ -13,7 +13,8 @@ from hopper_core.policy import FixedGainsPolicy
 from hopper_core.sim import URDF_FIELDS, HopperSim
 
 START = InitialCondition(roll=0.2, pitch=-0.15, drop_height=0.2, vx=0.4, vy=-0.3)
-CHANGES = {  # one valid change per field (scaling would break a few constraints, e.g. whole control ticks)
+CHANGES = {  # one valid change per field that shows within the episode (scaling would break a few constraints,
+    # e.g. whole control ticks, or change nothing in 1.5 s: x0.8 of the thrust limit is never reached here)
     "physics_rate_hz": 2000.0,
     "imu_roll_bias": 0.05,
     "imu_pitch_bias": -0.05,
@@ -24,7 +25,8 @@ CHANGES = {  # one valid change per field (scaling would break a few constraints
     "hip_torque_limit": 4.0,
     "hip_velocity_limit": 3.0,
     "foot_friction": 0.3,
-    "fall_tilt": math.radians(20.0),
+    "thrust_limit": 20.0,  # N: 60 is not reached in these 1.5 s either
+    "fall_tilt": math.radians(10.0),  # below the start's tilt: a fall at once (20 deg never fell here)
 }
 
 
@@ -53,6 +55,5 @@ def test_a_changed_parameter_acts_the_same_on_a_reused_simulation_as_on_a_fresh_
         nominal = trajectory(DEFAULT_PARAMS, reused)  # the healthy robot first, on the same simulation
         assert np.array_equal(trajectory(robot, reused), expected)
         assert np.array_equal(trajectory(DEFAULT_PARAMS, reused), nominal)  # and back
-    if name in URDF_FIELDS:  # the change is visible, so equality above says something
-        assert not np.array_equal(expected, nominal)
+    assert not np.array_equal(expected, nominal)  # the change is visible, so the equalities above say something
 
