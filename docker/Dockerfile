@@ -27,8 +27,10 @@ RUN apt-get update \
 #                         the build tool chain and ROS's code generators, from apt in this image.
 #   packaging, pyparsing, python-dateutil
 #                         apt's satisfy matplotlib (>=20, >=3, >=2.7); a second copy would shadow ROS's.
-#   pytest*, coverage, hypothesis, iniconfig, pluggy, Pygments, sortedcontainers, ruff
-#                         test and lint tools: this image runs the graph, not the test suite.
+#   pytest*, coverage, hypothesis, iniconfig, pluggy, Pygments, sortedcontainers, ruff, rosbags, apsw,
+#   backports.zstd, ruamel.yaml
+#                         test and lint tools (rosbags, with what only it needs, reads bags in a test): this image
+#                         runs the graph, not the test suite.
 # Everything else (pybullet, scikit-learn, scipy, matplotlib, cma, gymnasium, tqdm, mcap, ...) is installed at
 # its locked version with --no-deps (the lock is complete; tests/test_launch_file.py checks that every kept
 # package's requirements are kept or come from apt) and --ignore-installed (pip never removes apt's files; a
@@ -37,7 +39,7 @@ RUN apt-get update \
 # a venv, because colcon-built executables start with #!/usr/bin/python3, which would not see a venv's packages;
 # in a single-purpose image the apt packages that ROS relies on stay untouched, as listed above.
 COPY requirements.txt /tmp/requirements.txt
-RUN grep -v -i -E '^(ros-|numpy==|pyyaml==|setuptools==|wheel==|colcon-|catkin-pkg==|empy==|lark-parser==|argcomplete==|distlib==|docutils==|notify2==|packaging==|pyparsing==|python-dateutil==|pytest|coverage==|hypothesis==|iniconfig==|pluggy==|pygments==|sortedcontainers==|ruff==)' \
+RUN grep -v -i -E '^(ros-|numpy==|pyyaml==|setuptools==|wheel==|colcon-|catkin-pkg==|empy==|lark-parser==|argcomplete==|distlib==|docutils==|notify2==|packaging==|pyparsing==|python-dateutil==|pytest|coverage==|hypothesis==|iniconfig==|pluggy==|pygments==|sortedcontainers==|ruff==|rosbags==|apsw==|backports\.zstd==|ruamel\.yaml==)' \
         /tmp/requirements.txt > /tmp/requirements.docker.txt \
     && pip install --break-system-packages --no-cache-dir --no-deps --ignore-installed -r /tmp/requirements.docker.txt
 

@@ -161,10 +161,12 @@ def test_stock_wrappers_random_agent():
         _, rewards, (terminated, truncated, info) = run(env, lambda i: env.action_space.sample(), seed=1)
     finally:
         env.close()
-    assert terminated or truncated
+    assert (terminated, truncated) == (info["fallen"], not info["fallen"])  # a fall ends it, else the 500th step
     assert info["episode"]["r"] == pytest.approx(rewards.sum()) and info["episode"]["l"] == len(rewards)
     low, high = gain_bounds()
-    assert np.all((info["gains"] >= low) & (info["gains"] <= high))
+    env.action_space.seed(1)  # the same draws again: the last one, rescaled from [-1, 1], is the gains in force
+    last = [env.action_space.sample() for _ in range(len(rewards))][-1]
+    assert info["gains"] == pytest.approx(low + (last + 1.0) / 2.0 * (high - low))
 
 
 def test_vector_env_random_agent():

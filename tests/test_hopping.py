@@ -13,6 +13,7 @@ from hopper_core.gains import Gains
 from hopper_core.initial_conditions import InitialCondition, test_set
 from hopper_core.phase import LIFTOFF, TOUCHDOWN
 from hopper_core.policy import FixedGainsPolicy, RandomGainsPolicy
+from hopper_core.reward import REWARD_PERIOD, step_reward
 from hopper_core.sim import HopperSim
 from hopper_core.types import SAFE_COMMAND
 
@@ -75,7 +76,14 @@ def test_bad_gains_make_it_fall_and_the_fall_is_detected():
     result = run_episode(InitialCondition(roll=0.2, pitch=0.1, drop_height=0.2), bad, record=True)
     assert result.fallen
     assert result.fall_time is not None and result.fall_time < 5.0
-    assert result.steps < 500 and result.total_reward < result.steps + 1e-9
+    assert result.steps < 500 and len(result.trajectory) == result.steps
+    assert result.steps == round(result.fall_time / REWARD_PERIOD) - 1  # the step of the fall earns nothing
+    recomputed = [step_reward(r, p, vx, vy) for r, p, vx, vy in zip(
+        result.column("roll"), result.column("pitch"), result.column("vx"), result.column("vy"), strict=True)]
+    assert result.column("reward").tolist() == pytest.approx(recomputed, abs=1e-12)
+    assert result.total_reward == pytest.approx(sum(recomputed), abs=1e-9)
+    assert sum(b.reward for b in result.bounds) == pytest.approx(result.total_reward, abs=1e-9)
+    assert sum(b.steps for b in result.bounds) == result.steps
     assert result.bounds[-1].fallen and not result.bounds[-1].complete
     # the same start with the hand-tuned gains does not fall
     assert not run_episode(InitialCondition(roll=0.2, pitch=0.1, drop_height=0.2), HAND).fallen

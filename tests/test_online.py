@@ -236,10 +236,23 @@ def test_bad_configs_are_refused():
 
 def test_a_short_run_through_real_episodes_learns_without_nan():
     learner = OnlineLearner(LearnerConfig(n_kernels=20, warmup_bounds=40, seed=1))
+    results = []
     with HopperSim() as sim:
         for episode, ic in enumerate(training_set(8)):
-            run_episode(ic, learner, EpisodeConfig(), sim=sim, episode=episode)
+            results.append(run_episode(ic, learner, EpisodeConfig(), sim=sim, episode=episode))
     assert len(learner.history) == 8
+    fitted_before = False
+    for stats, result in zip(learner.history, results, strict=True):  # the learner saw what the episode earned
+        assert stats.total_reward == pytest.approx(result.total_reward, abs=1e-9)
+        assert stats.fallen == result.fallen and stats.bounds == len(result.bounds)
+        # learned from: every bound closed at a liftoff, and a fall; not the last one, cut off by the episode's end
+        learnable = sum(b.complete for b in result.bounds) + int(result.fallen)
+        if fitted_before:
+            assert stats.updates == learnable
+        else:  # warming up (nothing learned online), or the episode in which the warm-up ended (some bounds)
+            assert stats.updates == 0 if stats.warming_up else stats.updates < learnable
+        fitted_before = not stats.warming_up
+    assert fitted_before
     assert not learner.warming_up and learner.q.n_kernels == 20
     assert learner.total_updates > 40 and math.isfinite(learner.replay_mean_abs_td_error)
     learned = [s for s in learner.history if not s.warming_up]

@@ -112,7 +112,11 @@ def test_a_tiny_run_writes_summary_table_returns_and_plot_describing_the_profile
     out = tmp_path / "out"
     assert json.loads((out / "summary.json").read_text(), parse_constant=strict) == summary  # no NaN
     assert summary["wear_profile"] == {"spring": 0.8, "hip_torque": 0.5, "pitch_bias_deg": -4.0}
+    runs = json.loads((out / "runs.json").read_text())
     for m in ("hand_tuned", "sarsa"):
+        returns = next(r["returns"] for r in runs if r["method"] == m)
+        assert summary[f"{m}_return_after"] == pytest.approx(np.mean(returns[3:]), abs=1e-4)
+        assert summary[f"{m}_return_before"] == pytest.approx(np.mean(returns[:3]), abs=1e-4)
         low, high = summary[f"{m}_return_after_ci_low"], summary[f"{m}_return_after_ci_high"]
         assert low <= summary[f"{m}_return_after"] <= high
     table = (out / "results.md").read_text()
@@ -120,12 +124,8 @@ def test_a_tiny_run_writes_summary_table_returns_and_plot_describing_the_profile
     assert "Wear after episode 3: spring stiffness x0.8, hip torque limit x0.5, IMU pitch bias -4 deg." in table
     assert len((out / "returns.csv").read_text().splitlines()) == 1 + 2
     assert (out / "wear_returns.png").read_bytes()[:4] == b"\x89PNG"
-    figure = wear_figure(config, json.loads((out / "runs.json").read_text()))
-    upper, lower = figure.axes
+    upper, _lower = wear_figure(config, runs).axes
     assert upper.get_title() == f"Adaptation under wear: {profile.describe()}"
-    colours = {line.get_label(): line.get_color() for line in upper.get_lines() if not line.get_label().startswith("_")}
-    assert colours and all(colours[line.get_label()] == line.get_color() for line in lower.get_lines()
-                           if not line.get_label().startswith("_"))  # the lower panel's colours are the legend's
 
 
 def test_the_figure_colours_of_every_method_agree_between_the_panels():

@@ -156,23 +156,21 @@ def test_controller_killed_the_sim_times_out_applies_the_safe_command_and_resume
         seen = len(diagnostics)
         wait_for(lambda: len(diagnostics) > seen and diagnostics[-1]["command_timeouts"] >= 20, 60,
                  "an episode with command timeouts", observer.spin)
-        during = diagnostics[-1]
         wait_for(lambda: any("applied the safe command" in line for line in graph.output), 10, "the warning",
                  observer.spin)
 
         restarted = NodeOutput(controller.command, graph.launcher.env)
         try:
             def a_clean_episode() -> bool:
+                """An episode of all its 120 ticks (60 reward steps, calm: no fall), none of them timed out."""
                 after = diagnostics[seen + 1:]
                 return any(b["command_timeouts"] == a["command_timeouts"] and b["episodes"] == a["episodes"] + 1
-                           for a, b in itertools.pairwise(after))
+                           and b["ticks"] - a["ticks"] == 120 for a, b in itertools.pairwise(after))
 
             wait_for(a_clean_episode, 60, "a whole episode without a command timeout", observer.spin)
         finally:
             code = restarted.stop()
         assert code == 0
-        last = diagnostics[-1]
-        assert last["command_timeouts"] >= during["command_timeouts"] and last["ticks"] > during["ticks"]
 
 
 def test_controller_killed_in_realtime_ticks_are_late_then_get_the_safe_command_until_a_new_one_answers():
