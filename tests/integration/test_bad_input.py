@@ -7,6 +7,7 @@ the command test runs the simulation alone with the test as its (bad) controller
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -25,6 +26,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_bringup.graph_tools import describe_value
 from hopper_bringup.launcher import find_executable
+from hopper_core.controller import ControllerParams, RaibertController
 from hopper_core.episode import Episode, EpisodeConfig
 from hopper_core.gains import GAIN_NAMES, HAND_TUNED, Gains
 from hopper_core.initial_conditions import InitialCondition
@@ -343,7 +345,14 @@ def test_bad_states_are_ignored_by_the_controller_and_it_answers_the_next_good_o
         observer.wait_for(lambda: any(warning.search(line) for line in graph.output), 30, "the warning")
         log = "\n".join(graph.output)
     assert not set(bad) & set(answers), sorted(answers)
-    assert all(np.all(np.isfinite(c.as_array())) for c in answers.values())
+    # each answer is what the controller law gives for the good states alone, in order (the bad ones never reached it)
+    reference = RaibertController(ControllerParams(), HAND_TUNED)
+    for k, ns in enumerate(good):
+        state = dataclasses.replace(obs, time=ns * 1e-9)
+        if k == 0:
+            reference.reset(state.time)
+        reference.observe(state)
+        assert np.array_equal(answers[ns].as_array(), reference.command(state).as_array()), ns
     assert "Traceback" not in log
 
 
