@@ -2,6 +2,7 @@
 
 import os
 import subprocess
+from pathlib import Path
 
 import numpy as np
 from PIL import Image
@@ -56,3 +57,46 @@ def test_render_verb_writes_a_gif(tmp_path):
                         dict(os.environ))
     assert result.returncode == 0, result.stderr
     assert Image.open(out).n_frames == 10
+
+
+LEARN_QUICKLY = ["--set", "q_scheduler.n_kernels=10", "--set", "q_scheduler.warmup_bounds=10", "--hops", "20",
+                 "--episodes", "2"]  # the Q-function is fitted after 10 bounds, so the stop writes a checkpoint
+
+
+def run_demo(args, cwd):
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        try:
+            return subprocess.run([HOPPER, "demo", *args], env=env, cwd=cwd, capture_output=True, text=True,
+                                  timeout=300)
+        finally:
+            clean_shared_memory()
+
+
+def test_demo_learn_without_a_path_checkpoints_into_its_run_folder(tmp_path):
+    demo = run_demo(["--learn", *LEARN_QUICKLY], cwd=tmp_path)
+    assert demo.returncode == 0, demo.stdout[-2000:] + demo.stderr[-2000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]  # nothing left in the current folder
+    (run,) = (tmp_path / "runs").iterdir()  # runs/<UTC timestamp>/
+    assert (run / "online_q.npz").is_file() and (run / "graph.mcap").is_file()
+    assert f"run folder: runs/{run.name} (" in demo.stdout and "online_q.npz)" in demo.stdout
+
+
+def test_demo_learn_with_a_path_checkpoints_there(tmp_path):
+    demo = run_demo(["--learn", "mine.npz", "--out", "out", *LEARN_QUICKLY], cwd=tmp_path)
+    assert demo.returncode == 0, demo.stdout[-2000:] + demo.stderr[-2000:]
+    assert (tmp_path / "mine.npz").is_file()  # relative to where the user ran it, as given
+    assert (tmp_path / "out" / "graph.mcap").is_file() and not (tmp_path / "out" / "online_q.npz").exists()
+
+
+def test_where_learn_checkpoints_by_default_launch_here_and_demo_in_its_run_folder(tmp_path):
+    from hopper_bringup.cli import _node_args, demo_checkpoint, parser
+
+    launch = parser().parse_args(["launch", "--learn"])
+    assert launch.learn == "online_q.npz"  # hopper launch --learn keeps its default: resumed by the next launch
+    assert f"checkpoint_path:={Path('online_q.npz').absolute()}" in _node_args(launch)["q_scheduler"]
+    demo = parser().parse_args(["demo", "--learn", "--out", str(tmp_path)])
+    assert demo_checkpoint(demo.learn, Path(demo.out)) == str(tmp_path / "online_q.npz")
+    given = parser().parse_args(["demo", "--learn", "x.npz"])
+    assert demo_checkpoint(given.learn, tmp_path) == "x.npz"
+    assert demo_checkpoint(parser().parse_args(["demo"]).learn, tmp_path) is None  # no --learn: no checkpoint

@@ -5,11 +5,13 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
     hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
                   [--respawn] [--learn [CHECKPOINT]] [--set NODE.NAME=VALUE ...]
     hopper demo [--hops N] [--learn [CHECKPOINT]] [--set ...]  (also leaves runs/<timestamp>/: bag, plots,
-                                                          summary)
+                                                          summary, and the checkpoint of a bare --learn)
     hopper run PACKAGE EXECUTABLE [ARGS...]
-    hopper topic list [-t] | echo TOPIC [--once] [-n N] | hz TOPIC
+    hopper topic list [-t] | echo TOPIC [TYPE] [--once] [-n N] | hz TOPIC
+                 | pub TOPIC TYPE ['YAML'] [-1 | -t N | -r HZ] [--qos-durability transient_local]
     hopper node list
-    hopper param list NODE | get NODE NAME | set NODE NAME VALUE
+    hopper param list NODE | get NODE NAME | set NODE NAME VALUE | dump NODE
+    hopper service list [-t] | call SERVICE TYPE ['YAML']
     hopper bag info FILE                                  (an MCAP file of hopper launch --record)
     hopper plot RUN_DIR                                   (PNG pictures of a recorded run)
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
@@ -23,11 +25,12 @@ import argparse
 import importlib
 import math
 import os
+import signal
 import sys
 import threading
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from hopper_bringup.config import NODES, ConfigError, default_config_path, known_parameters, load_config
 from hopper_bringup.launcher import Launcher, find_executable, graph_environment
@@ -78,11 +81,18 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
     return extra
 
 
-def _add_overrides(parser: argparse.ArgumentParser) -> None:
+LAUNCH_CHECKPOINT = "online_q.npz"
+"""Where ``hopper launch --learn`` checkpoints without a path: the current folder, so that a restart resumes it."""
+IN_RUN_FOLDER = ""
+"""``hopper demo --learn`` without a path: the checkpoint goes into the demo's run folder (see demo_checkpoint)."""
+
+
+def _add_overrides(parser: argparse.ArgumentParser, learn_const: str = LAUNCH_CHECKPOINT,
+                   learn_default: str = LAUNCH_CHECKPOINT) -> None:
     """The options that change node parameters for one run, shared by ``launch`` and ``demo``."""
-    parser.add_argument("--learn", nargs="?", const="online_q.npz", metavar="CHECKPOINT",
+    parser.add_argument("--learn", nargs="?", const=learn_const, metavar="CHECKPOINT",
                         help="learn online (scheduler policy learning, simulation on the training starts), "
-                        "checkpointing to CHECKPOINT (default online_q.npz; resumed if it exists)")
+                        f"checkpointing to CHECKPOINT (default {learn_default}; resumed if it exists)")
     parser.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                         help="set one node parameter for this run, e.g. q_scheduler.epsilon=0.1 (repeatable)")
 
@@ -175,12 +185,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from hopper_ros import interfaces as hi
 
     os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
-    node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, learn=args.learn,
-                                              set=args.set))
+    bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
+    node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, set=args.set,
+                                              learn=demo_checkpoint(args.learn, bag.parent)))
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused by the recorder once all listen
     config = _config(args)
     launcher = Launcher(config, node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
-    bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
     rows: list[hi.BoundMessage] = []
     lines: list[str] = []
     finished = threading.Event()
@@ -227,6 +237,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return code
 
 
+def demo_checkpoint(learn: str | None, run_folder: Path) -> str | None:
+    """The demo's checkpoint: a path given with --learn as it is, a bare --learn's in the run folder (a demo
+    leaves nothing in the current folder but runs/), None without --learn."""
+    if learn == IN_RUN_FOLDER:
+        return str(run_folder / "online_q.npz")
+    return learn
+
+
 def _write_run_folder(bag: Path, header: str, lines: list[str], total: float, summary: object) -> None:
     """Pictures from the bag and a Markdown summary beside it."""
     from hopper_bringup.run_plots import read_bag
@@ -240,7 +258,9 @@ def _write_run_folder(bag: Path, header: str, lines: list[str], total: float, su
             f"Bag: `{bag.name}` ({sum(counts.values())} messages; `hopper bag info {bag}`), "
             f"pictures: {', '.join(f'`{p.name}`' for p in pictures)} (`hopper plot {bag.parent}` draws them again)."]
     (bag.parent / "summary.md").write_text("\n".join(text) + "\n")
-    print(f"run folder: {bag.parent} (graph.mcap, summary.md, {', '.join(p.name for p in pictures)})")
+    names = ["graph.mcap", "summary.md", *(p.name for p in pictures)]
+    names += ["online_q.npz"] if (bag.parent / "online_q.npz").is_file() else []  # a bare --learn's checkpoint
+    print(f"run folder: {bag.parent} ({', '.join(names)})")
 
 
 def _spin_until(client: object, finished: threading.Event) -> None:
@@ -251,7 +271,7 @@ def _spin_until(client: object, finished: threading.Event) -> None:
 
 
 def cmd_topic(args: argparse.Namespace) -> int:
-    from hopper_bringup.graph_tools import GraphClient
+    from hopper_bringup.graph_tools import GraphClient, qos_profile
 
     with GraphClient() as client:
         if args.verb == "list":
@@ -259,9 +279,17 @@ def cmd_topic(args: argparse.Namespace) -> int:
                 print(f"{name} [{', '.join(types)}]" if args.show_types else name)
         elif args.verb == "echo":
             count = 1 if args.once else args.count
-            if client.echo(args.topic, count, args.timeout) == 0:
-                print(f"no message on {args.topic} within {args.timeout} s", file=sys.stderr)
+            shown = client.echo(args.topic, count, args.timeout, args.message_type,
+                                out=lambda text: print(text, flush=True))
+            if shown == 0:
+                print(f"hopper: no message on {args.topic} within {args.timeout:g} s", file=sys.stderr)
                 return 1
+        elif args.verb == "pub":
+            times = 1 if args.once else args.times
+            client.publish(args.topic, args.message_type, args.values,
+                           qos_profile(args.qos_reliability, args.qos_durability, args.qos_depth), times=times,
+                           rate=args.rate, wait_matching=args.wait_matching_subscriptions,
+                           max_wait=args.max_wait_time_secs, out=lambda text: print(text, flush=True))
         else:
             stats = client.hz(args.topic, args.window, args.duration)
             print(f"average rate: {stats['rate']:.3f}\n\tmin: {stats['min']:.3f}s max: {stats['max']:.3f}s "
@@ -287,6 +315,8 @@ def cmd_param(args: argparse.Namespace) -> int:
                 print(f"  {name}")
         elif args.verb == "get":
             print(describe_value(client.param_get(args.node, args.name)))
+        elif args.verb == "dump":
+            print(client.param_dump(args.node), end="")
         else:
             ok, reason = client.param_set(args.node, args.name, args.value)
             if not ok:
@@ -296,13 +326,118 @@ def cmd_param(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_service(args: argparse.Namespace) -> int:
+    from hopper_bringup.graph_tools import GraphClient
+
+    with GraphClient() as client:
+        if args.verb == "list":
+            for name, types in client.services().items():
+                print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+        else:
+            client.call(args.service, args.service_type, args.values, args.timeout,
+                        out=lambda text: print(text, flush=True))
+    return 0
+
+
+GRAPH_VERBS = (cmd_topic, cmd_node, cmd_param, cmd_service)
+"""Verbs that only ask the graph: a Ctrl-C or SIGTERM ends them at once, quietly, with exit code 0."""
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
+    return value
+
+
+def _add_topic_verbs(sub: argparse._SubParsersAction) -> None:
+    topic = sub.add_parser("topic", help="list, echo, time or publish topics")
+    tsub = topic.add_subparsers(dest="verb", required=True)
+    tlist = tsub.add_parser("list")
+    tlist.add_argument("-t", "--show-types", action="store_true")
+    echo = tsub.add_parser("echo")
+    echo.add_argument("topic")
+    echo.add_argument("message_type", nargs="?", help="e.g. std_msgs/msg/Float64MultiArray (default: the "
+                      "publishers'; given, echo subscribes before anyone publishes)")
+    echo.add_argument("--once", action="store_true")
+    echo.add_argument("-n", "--count", type=_non_negative, default=0, help="messages to print (0 = until Ctrl-C)")
+    echo.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0 = never)")
+    hz = tsub.add_parser("hz")
+    hz.add_argument("topic")
+    hz.add_argument("--window", type=int, default=10000)
+    hz.add_argument("--duration", type=_positive, default=3.0, help="seconds to listen")
+    pub = tsub.add_parser("pub", help="publish a message given as YAML, as ros2 topic pub does")
+    pub.add_argument("topic")
+    pub.add_argument("message_type", help="e.g. std_msgs/msg/Float64MultiArray")
+    pub.add_argument("values", nargs="?", default="{}", help="the fields in YAML, e.g. '{data: [0.1, 30.0, 0.1]}'")
+    pub.add_argument("-r", "--rate", type=_positive, default=1.0, help="messages per second (default 1)")
+    times = pub.add_mutually_exclusive_group()
+    times.add_argument("-1", "--once", action="store_true", help="publish one message and exit, once it has "
+                       "reached the current subscribers")
+    times.add_argument("-t", "--times", type=_non_negative, default=0, help="publish N messages and exit")
+    pub.add_argument("-w", "--wait-matching-subscriptions", type=_non_negative, default=None, metavar="N",
+                     help="subscriptions to wait for first (default 1 with --once or --times, else 0)")
+    pub.add_argument("--max-wait-time-secs", type=_positive, default=10.0, metavar="S",
+                     help="longest wait for them (default 10)")
+    pub.add_argument("--qos-durability", choices=("volatile", "transient_local"), default="volatile")
+    pub.add_argument("--qos-reliability", choices=("reliable", "best_effort"), default="reliable")
+    pub.add_argument("--qos-depth", type=int, default=10)
+    topic.set_defaults(func=cmd_topic)
+
+
+def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
+    _add_topic_verbs(sub)
+    node = sub.add_parser("node", help="list nodes")
+    node.add_argument("verb", choices=("list",))
+    node.set_defaults(func=cmd_node)
+
+    param = sub.add_parser("param", help="list, get, set or dump node parameters")
+    psub = param.add_subparsers(dest="verb", required=True)
+    psub.add_parser("list").add_argument("node")
+    pget = psub.add_parser("get")
+    pget.add_argument("node")
+    pget.add_argument("name")
+    pset = psub.add_parser("set")
+    pset.add_argument("node")
+    pset.add_argument("name")
+    pset.add_argument("value")
+    psub.add_parser("dump", help="all parameters of NODE as a --params-file (YAML)").add_argument("node")
+    param.set_defaults(func=cmd_param)
+
+    service = sub.add_parser("service", help="list or call services")
+    ssub = service.add_subparsers(dest="verb", required=True)
+    slist = ssub.add_parser("list")
+    slist.add_argument("-t", "--show-types", action="store_true")
+    call = ssub.add_parser("call")
+    call.add_argument("service")
+    call.add_argument("service_type", help="e.g. std_srvs/srv/Trigger")
+    call.add_argument("values", nargs="?", default="{}", help="the request's fields in YAML, e.g. '{data: true}'")
+    call.add_argument("--timeout", type=_positive, default=10.0,
+                      help="seconds to wait for the service, and then for its response (default 10)")
+    service.set_defaults(func=cmd_service)
+
+
 PASS_THROUGH = {"reproduce": "hopper_core.reproduce", "plot": "hopper_bringup.run_plots", "wear": "hopper_core.wear",
                 "render": "hopper_core.render"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, whose usage errors are one line too (``hopper: <problem> (hopper topic pub --help)``), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"hopper: {message} ({self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="hopper", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p = OneLineParser(prog="hopper", description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
 
     launch = sub.add_parser("launch", help="start the three nodes as separate processes")
@@ -324,7 +459,7 @@ def parser() -> argparse.ArgumentParser:
     demo.add_argument("--hops", type=int, default=20, help="hops to show (default 20)")
     demo.add_argument("--episodes", type=int, default=3, help="episodes at most (default 3)")
     demo.add_argument("--out", help="run folder (default runs/<UTC timestamp>/)")
-    _add_overrides(demo)
+    _add_overrides(demo, learn_const=IN_RUN_FOLDER, learn_default="online_q.npz in the run folder")
     demo.set_defaults(func=cmd_demo)
 
     run = sub.add_parser("run", help="run one node executable, as ros2 run does")
@@ -333,37 +468,7 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("args", nargs=argparse.REMAINDER)
     run.set_defaults(func=cmd_run)
 
-    topic = sub.add_parser("topic", help="list, echo or time topics")
-    tsub = topic.add_subparsers(dest="verb", required=True)
-    tlist = tsub.add_parser("list")
-    tlist.add_argument("-t", "--show-types", action="store_true")
-    echo = tsub.add_parser("echo")
-    echo.add_argument("topic")
-    echo.add_argument("--once", action="store_true")
-    echo.add_argument("-n", "--count", type=int, default=0, help="messages to print (0 = until Ctrl-C)")
-    echo.add_argument("--timeout", type=float, default=0.0, help="give up after this many seconds (0 = never)")
-    hz = tsub.add_parser("hz")
-    hz.add_argument("topic")
-    hz.add_argument("--window", type=int, default=10000)
-    hz.add_argument("--duration", type=float, default=3.0, help="seconds to listen")
-    topic.set_defaults(func=cmd_topic)
-
-    node = sub.add_parser("node", help="list nodes")
-    node.add_argument("verb", choices=("list",))
-    node.set_defaults(func=cmd_node)
-
-    param = sub.add_parser("param", help="list, get or set node parameters")
-    psub = param.add_subparsers(dest="verb", required=True)
-    plist = psub.add_parser("list")
-    plist.add_argument("node")
-    pget = psub.add_parser("get")
-    pget.add_argument("node")
-    pget.add_argument("name")
-    pset = psub.add_parser("set")
-    pset.add_argument("node")
-    pset.add_argument("name")
-    pset.add_argument("value")
-    param.set_defaults(func=cmd_param)
+    _add_graph_verbs(sub)
 
     bag = sub.add_parser("bag", help="inspect a recording (MCAP), as ros2 bag info does")
     bsub = bag.add_subparsers(dest="verb", required=True)
@@ -381,7 +486,14 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _stop_quietly(_sig: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one verb. Exit codes: 0 done (or stopped by Ctrl-C/SIGTERM: a stop the user asked for), 1 the graph
+    could not do it (no such node, topic, parameter or service; a refused value), 2 unusable input (bad YAML,
+    unknown field or type, a bad config)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] and argv[0] in PASS_THROUGH:  # their own parsers (argparse's REMAINDER drops leading options)
         try:
@@ -390,6 +502,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"hopper: {exc}", file=sys.stderr)
             return 1
     args = parser().parse_args(argv)
+    if args.func in GRAPH_VERBS:  # SIGTERM as Ctrl-C: the verb unwinds (its node destroyed) and exits 0
+        signal.signal(signal.SIGTERM, _stop_quietly)
     try:
         return args.func(args)
     except (ConfigError, FileNotFoundError) as exc:
@@ -397,9 +511,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 0
-    except RuntimeError as exc:  # GraphError and friends: one line, no traceback
+    except RuntimeError as exc:  # GraphError (exit_code 1), BadInputError (2) and friends: one line, no traceback
         print(f"hopper: {exc}", file=sys.stderr)
-        return 1
+        return getattr(exc, "exit_code", 1)
 
 
 if __name__ == "__main__":
