@@ -75,3 +75,21 @@ def test_a_node_whose_launcher_is_gone_does_not_start():
                          text=True, timeout=60)
     assert run.returncode == 1 and "the launcher (pid 1) that started this node is gone" in run.stderr, run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_learn_from_an_existing_checkpoint_continues_with_the_next_training_starts(tmp_path, capsys):
+    import numpy as np
+
+    from hopper_core.qfunction import RBFQFunction
+
+    q = RBFQFunction(np.zeros(9), np.ones(9), np.zeros((1, 9)), np.zeros(1), np.zeros((1, 3)),
+                     settings={"online_episodes_seen": "7.0"})
+    checkpoint = q.save(tmp_path / "q.npz")
+    args = argparse.Namespace(mode=None, episodes=None, gui=False, learn=str(checkpoint),
+                              set=["hopper_sim.first_condition=0"])
+    sim = _node_args(args)["hopper_sim"]
+    assert sim == ["-p", "conditions:=train", "-p", "first_condition:=7", "-p", "first_condition:=0"]  # --set wins
+    assert "has begun 7 episodes; training continues from start 7" in capsys.readouterr().out
+    (tmp_path / "junk.npz").write_bytes(b"junk")  # unreadable: the scheduler moves it aside and starts over
+    assert _node_args(argparse.Namespace(mode=None, episodes=None, gui=False, learn=str(tmp_path / "junk.npz"),
+                                         set=None))["hopper_sim"] == ["-p", "conditions:=train"]

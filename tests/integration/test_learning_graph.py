@@ -228,3 +228,19 @@ def test_a_diverging_learner_stops_the_graph_with_one_line_and_leaves_its_checkp
     assert "q_scheduler died (exit code 2)" in output
     assert checkpoint.read_bytes() == good  # no shutdown checkpoint after the refused update
     assert np.all(RBFQFunction.load(checkpoint).weights == 1e300)
+
+
+def test_a_resumed_hopper_launch_learn_continues_with_the_training_starts_it_has_not_seen(tmp_path):
+    checkpoint = tmp_path / "online_q.npz"
+    sets = ["--set", "q_scheduler.n_kernels=5", "--set", "q_scheduler.warmup_bounds=5"]
+    outputs = []
+    for _ in range(2):
+        with hopper_launch(tmp_path, {}, "--learn", str(checkpoint), "--episodes", "2", *sets) as (launch, _c, _d):
+            output, _ = launch.communicate(timeout=180)
+        assert launch.returncode == 0, output[-3000:]
+        outputs.append(output)
+    starts = training_set(4)
+    assert f"episode 0: {starts[0]}" in outputs[0] and f"episode 1: {starts[1]}" in outputs[0]
+    assert "its learner has begun 2 episodes; training continues from start 2" in outputs[1]
+    assert f"episode 0: {starts[2]}" in outputs[1] and f"episode 1: {starts[3]}" in outputs[1]
+    assert int(float(RBFQFunction.load(checkpoint).settings["online_episodes_seen"])) == 4

@@ -72,13 +72,28 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
     if getattr(args, "gui", False):
         sim += ["-p", "gui:=true"]
     if getattr(args, "learn", None) is not None:  # online learning on the training starts, checkpointed
-        sim += ["-p", "conditions:=train"]
-        scheduler += ["-p", "policy:=learning", "-p",
-                      f"checkpoint_path:={Path(args.learn).expanduser().absolute()}"]
+        checkpoint = Path(args.learn).expanduser().absolute()
+        sim += ["-p", "conditions:=train", *_continued_starts(checkpoint)]
+        scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
     for text in getattr(args, "set", None) or []:
         node, name, value = parameter_override(text)
         extra[node] += ["-p", f"{name}:={value}"]
     return extra
+
+
+def _continued_starts(checkpoint: Path) -> list[str]:
+    """A resumed learner goes on with the training starts after the ones it has seen: the simulation's
+    ``first_condition`` is the number of episodes the checkpoint's learner has begun (a ``--set`` still wins)."""
+    if not checkpoint.is_file():
+        return []
+    from hopper_core.online import OnlineLearner
+
+    seen = OnlineLearner.episodes_in(checkpoint)
+    if not seen:  # not a readable checkpoint: the scheduler says why and starts over, from the first start
+        return []
+    print(f"[launch] {checkpoint}: its learner has begun {seen} episodes; training continues from start {seen}",
+          flush=True)
+    return ["-p", f"first_condition:={seen}"]
 
 
 LAUNCH_CHECKPOINT = "online_q.npz"
