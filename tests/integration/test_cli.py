@@ -19,6 +19,7 @@ import pytest
 import yaml
 from std_msgs.msg import Float64MultiArray
 
+from hopper_bringup.config import load_config
 from hopper_bringup.launcher import find_executable
 from hopper_core.gains import HAND_TUNED, Gains
 from hopper_ros import interfaces as hi
@@ -371,7 +372,8 @@ def test_param_dump_is_a_params_file_a_node_accepts_with_the_same_values(live, t
     assert list(values) == ["/raibert_controller"] and list(values["/raibert_controller"]) == ["ros__parameters"]
     params = values["/raibert_controller"]["ros__parameters"]
     assert params["kp_flight"] == 21.5 and params["joints"] == ["hip_roll", "hip_pitch", "leg"]
-    assert isinstance(params["kp_att"], float) and params["use_sim_time"] is True
+    assert params["kp_att"] == 30.0 and params["use_sim_time"] is True
+    assert load_config(params_file)["raibert_controller"] == params  # also a config `hopper launch --config` takes
     # fed back: a new controller (alone, on a domain of its own) started from the file has exactly those values
     controller = str(find_executable("raibert_controller", "raibert_controller_node"))
     with empty_domain() as env:

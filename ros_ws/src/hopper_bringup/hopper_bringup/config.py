@@ -17,7 +17,8 @@ NODES = {
 }
 """node name -> (package, executable, module with PARAMS and main)."""
 
-STANDARD_PARAMETERS = {"use_sim_time"}
+STANDARD_PARAMETERS = {"use_sim_time", "start_type_description_service"}
+"""Parameters every rclpy node declares (``hopper param dump`` writes them too)."""
 
 
 class ConfigError(ValueError):
@@ -48,7 +49,8 @@ def load_config(path: Path) -> dict[str, dict[str, Any]]:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of node names to parameters, got {type(data).__name__}")
     config: dict[str, dict[str, Any]] = {}
-    for node, section in data.items():
+    for key, section in data.items():
+        node = key.lstrip("/") if isinstance(key, str) else key  # "/raibert_controller", as param dump writes it
         if node not in NODES:
             raise ConfigError(f"{path}: unknown node {node!r}; the nodes are {', '.join(NODES)}")
         if not isinstance(section, dict) or set(section) != {"ros__parameters"} \
