@@ -372,7 +372,8 @@ def test_param_dump_is_a_params_file_a_node_accepts_with_the_same_values(live, t
     assert list(values) == ["/raibert_controller"] and list(values["/raibert_controller"]) == ["ros__parameters"]
     params = values["/raibert_controller"]["ros__parameters"]
     assert params["kp_flight"] == 21.5 and params["joints"] == ["hip_roll", "hip_pitch", "leg"]
-    assert params["kp_att"] == 30.0 and params["use_sim_time"] is True
+    live_kp_att = live.cli("param", "get", "/raibert_controller", "kp_att")  # no scheduler here: the gains hold
+    assert live_kp_att.out == [f"Double value is: {params['kp_att']}"] and params["use_sim_time"] is True, live_kp_att
     assert load_config(params_file)["raibert_controller"] == params  # also a config `hopper launch --config` takes
     # fed back: a new controller (alone, on a domain of its own) started from the file has exactly those values
     controller = str(find_executable("raibert_controller", "raibert_controller_node"))
