@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_ros hopper_sim raibert_controller q_scheduler hopper_bringup)
+PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros hopper_sim raibert_controller q_scheduler hopper_bringup)
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
@@ -42,7 +42,7 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 
 urdf: $(STAMP)
-	$(PY) -m hopper_core.model
+	$(PY) -m hopper_core.robot.model
 
 # Regenerate the full lock from requirements.in in a scratch venv.
 lock:

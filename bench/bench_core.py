@@ -27,11 +27,11 @@ import sys
 import time
 from pathlib import Path
 
-from hopper_core.bullet import pybullet
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.sim import HopperSim
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.bullet import pybullet
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import EpisodeConfig, run_episode
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RAW_STEPS = 5000
@@ -82,8 +82,8 @@ def decision_latency_ms(n_kernels: int = 200, decisions: int = 2000, seed: int =
     N kernels, with the default candidate set (the centres' gains plus the hand-tuned ones)."""
     import numpy as np
 
-    from hopper_core.gains import HAND_TUNED
-    from hopper_core.qfunction import RBFQFunction
+    from hopper_core.control.gains import HAND_TUNED
+    from hopper_core.learning.qfunction import RBFQFunction
 
     rng = np.random.default_rng(seed)
     states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(5 * n_kernels, 6))

@@ -45,7 +45,7 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.config import default_config_path
-from hopper_core.model import JOINT_NAMES
+from hopper_core.robot.model import JOINT_NAMES
 from hopper_ros import interfaces as hi
 
 REPO_ROOT = Path(__file__).resolve().parent.parent

@@ -35,14 +35,14 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.evaluation import evaluate
-from hopper_core.gains import HAND_TUNED
-from hopper_core.initial_conditions import test_set, training_set
-from hopper_core.online import LearnerConfig, OnlineLearner
-from hopper_core.policy import FixedGainsPolicy, GreedyQPolicy
-from hopper_core.qfunction import RBFQFunction
-from hopper_core.sim import HopperSim
+from hopper_core.control.gains import HAND_TUNED
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.learning.online import LearnerConfig, OnlineLearner
+from hopper_core.learning.qfunction import GreedyQPolicy, RBFQFunction
+from hopper_core.robot.initial_conditions import test_set, training_set
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_core.task.evaluation import evaluate
 from hopper_ros import interfaces as hi
 
 REPO_ROOT = Path(__file__).resolve().parent.parent

@@ -3,17 +3,17 @@
 import numpy as np
 import pytest
 
-from hopper_core.batch import (
+from hopper_core.control.policy import RandomGainsPolicy
+from hopper_core.learning.batch import (
     batch_pass,
     bellman_error,
     bellman_targets,
     fitted_q_iteration,
     transitions_from_episodes,
 )
-from hopper_core.evaluation import run_episodes
-from hopper_core.initial_conditions import training_set
-from hopper_core.policy import RandomGainsPolicy
-from hopper_core.qfunction import RBFQFunction
+from hopper_core.learning.qfunction import RBFQFunction
+from hopper_core.robot.initial_conditions import training_set
+from hopper_core.task.evaluation import run_episodes
 
 
 @pytest.fixture(scope="module")

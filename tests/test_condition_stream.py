@@ -2,7 +2,12 @@
 
 import pytest
 
-from hopper_core.initial_conditions import ConditionStream, sample_initial_conditions, training_set, training_stream
+from hopper_core.robot.initial_conditions import (
+    ConditionStream,
+    sample_initial_conditions,
+    training_set,
+    training_stream,
+)
 
 
 def test_the_stream_gives_the_training_list_and_draws_each_condition_once():

@@ -7,16 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hopper_core.controller import (
+from hopper_core.control.controller import (
     ControllerParams,
     RaibertController,
     attitude_servo,
     foot_placement,
     hip_angles_for_foot,
 )
-from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.phase import Phase
-from hopper_core.types import Observation, rpy_to_quaternion
+from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.robot.phase import Phase
+from hopper_core.robot.types import Observation, rpy_to_quaternion
 
 
 def observation(roll=0.0, pitch=0.0, yaw=0.0, v=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), q=(0.0, 0.0, 0.0),

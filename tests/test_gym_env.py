@@ -11,12 +11,12 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from gymnasium.wrappers import RecordEpisodeStatistics, RescaleAction
 
-from hopper_core import gym_env
-from hopper_core.episode import run_episode
-from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.gym_env import DEFAULT_CANDIDATES, ENV_ID, HopperGainEnv
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.task.episode import run_episode
+from hopper_experiments import gym_env
+from hopper_experiments.gym_env import DEFAULT_CANDIDATES, ENV_ID, HopperGainEnv
 
 # A release the hand-tuned gains hop through for 5 s, and that the clipped extreme action drops in ~0.5 s.
 THROWN = InitialCondition(roll=0.1, pitch=-0.15, drop_height=0.2, vx=0.4, vy=-0.3)
@@ -145,8 +145,8 @@ def test_registration_survives_a_second_import():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # gymnasium warns "Overriding environment" on a re-registration
         spec.loader.exec_module(module)
-    assert gymnasium.spec(ENV_ID).entry_point == "hopper_core.gym_env:HopperGainEnv"
-    env = gymnasium.make("hopper_core.gym_env:HopperGain-v0")  # the module:id form imports the module itself
+    assert gymnasium.spec(ENV_ID).entry_point == "hopper_experiments.gym_env:HopperGainEnv"
+    env = gymnasium.make("hopper_experiments.gym_env:HopperGain-v0")  # the module:id form imports the module itself
     assert isinstance(env.unwrapped, HopperGainEnv)
     env.close()
     env.close()  # closing twice is allowed

@@ -21,11 +21,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_bringup.config import ConfigError, known_parameters, load_config
-from hopper_core.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.model import JOINT_NAMES
-from hopper_core.qfunction import QFileError, RBFQFunction
-from hopper_core.schedule import UNTAGGED
-from hopper_core.types import JointCommand, Observation
+from hopper_core.control.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.schedule import UNTAGGED
+from hopper_core.learning.qfunction import QFileError, RBFQFunction
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.robot.types import JointCommand, Observation
 from hopper_ros import interfaces as hi
 from hopper_sim.sim_node import _stamp_or_none
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.gains import HAND_TUNED, Gains
+from hopper_core.control.gains import HAND_TUNED, Gains
 
 _spec = importlib.util.spec_from_file_location(
     "schedule_headroom", Path(__file__).resolve().parents[1] / "tools" / "schedule_headroom.py")

@@ -6,16 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from hopper_core.controller import ControllerParams, RaibertController
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.evaluation import evaluate
-from hopper_core.gains import Gains
-from hopper_core.initial_conditions import InitialCondition, test_set
-from hopper_core.phase import LIFTOFF, TOUCHDOWN
-from hopper_core.policy import FixedGainsPolicy, RandomGainsPolicy
-from hopper_core.reward import REWARD_PERIOD, step_reward
-from hopper_core.sim import HopperSim
-from hopper_core.types import SAFE_COMMAND
+from hopper_core.control.controller import ControllerParams, RaibertController
+from hopper_core.control.gains import Gains
+from hopper_core.control.policy import FixedGainsPolicy, RandomGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition, test_set
+from hopper_core.robot.phase import LIFTOFF, TOUCHDOWN
+from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.types import SAFE_COMMAND
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_core.task.evaluation import evaluate
+from hopper_core.task.reward import REWARD_PERIOD, step_reward
 
 HAND = FixedGainsPolicy()
 

@@ -5,8 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from hopper_core import initial_conditions as sets
-from hopper_core.initial_conditions import DROP_RANGE, MAX_TILT, TILT_SD, InitialCondition, sample_initial_conditions
+from hopper_core.robot import initial_conditions as sets
+from hopper_core.robot.initial_conditions import (
+    DROP_RANGE,
+    MAX_TILT,
+    TILT_SD,
+    InitialCondition,
+    sample_initial_conditions,
+)
 
 
 def test_sets_regenerate_bit_for_bit():

@@ -80,7 +80,7 @@ def test_a_node_whose_launcher_is_gone_does_not_start():
 def test_learn_from_an_existing_checkpoint_continues_with_the_next_training_starts(tmp_path, capsys):
     import numpy as np
 
-    from hopper_core.qfunction import RBFQFunction
+    from hopper_core.learning.qfunction import RBFQFunction
 
     q = RBFQFunction(np.zeros(9), np.ones(9), np.zeros((1, 9)), np.zeros(1), np.zeros((1, 3)),
                      settings={"online_episodes_seen": "7.0"})

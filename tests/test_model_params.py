@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from hopper_core.bullet import pybullet
-from hopper_core.model import JOINT_NAMES, render_urdf, shipped_urdf_path
-from hopper_core.params import DEFAULT_PARAMS
+from hopper_core.robot.bullet import pybullet
+from hopper_core.robot.model import JOINT_NAMES, render_urdf, shipped_urdf_path
+from hopper_core.robot.params import DEFAULT_PARAMS
 
 
 def test_shipped_urdf_is_the_rendering_of_the_default_parameters():
@@ -55,7 +55,7 @@ def test_bad_parameters_are_rejected_with_the_name_of_the_problem(change, messag
 
 
 def test_gui_without_a_display_fails_with_a_clear_error(monkeypatch):
-    from hopper_core.sim import HopperSim
+    from hopper_core.robot.sim import HopperSim
 
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(RuntimeError, match="needs a display"):

@@ -7,9 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.initial_conditions import training_set
-from hopper_core.online import (
+from hopper_core.learning.online import (
     LearnerConfig,
     LearnerDivergedError,
     OnlineLearner,
@@ -22,8 +20,10 @@ from hopper_core.online import (
     td_target,
     td_update,
 )
-from hopper_core.qfunction import QFileError, RBFQFunction
-from hopper_core.sim import HopperSim
+from hopper_core.learning.qfunction import QFileError, RBFQFunction
+from hopper_core.robot.initial_conditions import training_set
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import EpisodeConfig, run_episode
 
 E = math.exp(-0.5)
 S0 = np.zeros(6)

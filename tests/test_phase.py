@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from hopper_core.phase import APEX, BOTTOM, LIFTOFF, TOUCHDOWN, Phase, PhaseConfig, PhaseDetector
+from hopper_core.robot.phase import APEX, BOTTOM, LIFTOFF, TOUCHDOWN, Phase, PhaseConfig, PhaseDetector
 
 DT = 0.005  # 200 Hz control ticks
 

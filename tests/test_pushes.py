@@ -7,12 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hopper_core.episode import Episode, EpisodeConfig, run_episode
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.pushes import Push, PushConfig, PushQueue, format_pushes, parse_pushes
-from hopper_core.sim import HopperSim
-from hopper_core.types import SAFE_COMMAND
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.pushes import Push, PushConfig, PushQueue, format_pushes, parse_pushes
+from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.types import SAFE_COMMAND
+from hopper_core.task.episode import Episode, EpisodeConfig, run_episode
 
 HIGH = InitialCondition(drop_height=0.6)  # upright, still, 0.35 s of flight before touchdown
 START = InitialCondition(roll=0.1, pitch=-0.05, drop_height=0.2, vx=0.2, vy=0.1)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from hopper_core.gains import GAIN_RANGES, HAND_TUNED
-from hopper_core.qfunction import (
+from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED
+from hopper_core.learning.qfunction import (
     QFileError,
     RBFQFunction,
     apply_rule,

@@ -1,4 +1,4 @@
-"""hopper_core.render: a headless render is a real picture of the robot hopping, not a blank GIF."""
+"""hopper_experiments.render: a headless render is a real picture of the robot hopping, not a blank GIF."""
 
 import itertools
 
@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.gains import Gains
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.render import main, render_episode
+from hopper_core.control.gains import Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_experiments.render import main, render_episode
 
 LABEL_ROWS = 14  # the time-and-gains stamp at the top of every frame
 

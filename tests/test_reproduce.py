@@ -6,13 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from hopper_core.evaluation import evaluate, evaluate_deterministic
-from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.reproduce import METHODS, ReproduceConfig, run
-from hopper_core.stats import bootstrap_ci, paired_comparison
-from hopper_core.tuning import best_fixed_gains
+from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.learning.tuning import best_fixed_gains
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.task.evaluation import evaluate, evaluate_deterministic
+from hopper_experiments.reproduce import METHODS, ReproduceConfig, run
+from hopper_experiments.stats import bootstrap_ci, paired_comparison
 
 TINY = ReproduceConfig(seeds=(0, 1), n_episodes=16, n_test=4, n_kernels=8, exp1_passes=2, exp2_passes=2,
                        exp2_eval_every=1, fqi_iterations=5, cma_conditions_per_candidate=1)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from hopper_core.evaluation import Evaluation
-from hopper_core.reward import EPISODE_STEPS, REWARD_LAMBDA, step_reward
+from hopper_core.task.evaluation import Evaluation
+from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, step_reward
 
 
 def test_upright_still_robot_earns_one_per_step():

@@ -6,11 +6,11 @@ from dataclasses import fields, replace
 import numpy as np
 import pytest
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.sim import URDF_FIELDS, HopperSim
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.sim import URDF_FIELDS, HopperSim
+from hopper_core.task.episode import EpisodeConfig, run_episode
 
 START = InitialCondition(roll=0.2, pitch=-0.15, drop_height=0.2, vx=0.4, vy=-0.3)
 CHANGES = {  # one valid change per field that shows within the episode (scaling would break a few constraints,

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from hopper_bringup.run_data import RunCollector
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.plots import apex_heights, plot_run
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_experiments.plots import apex_heights, plot_run
 from hopper_ros import interfaces as hi
 
 G1, G2 = Gains(0.05, 20.0, 0.1), Gains(0.1, 40.0, 0.2)

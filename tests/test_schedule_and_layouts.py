@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.schedule import UNTAGGED, GainSchedule
-from hopper_core.types import JointCommand, Observation, rpy_to_quaternion
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.schedule import UNTAGGED, GainSchedule
+from hopper_core.robot.types import JointCommand, Observation, rpy_to_quaternion
 from hopper_ros import interfaces as hi
 
 NEW = Gains(0.05, 20.0, 0.3)

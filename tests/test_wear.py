@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopper_core.online import LearnerConfig
-from hopper_core.params import DEFAULT_PARAMS
-from hopper_core.wear import (
+from hopper_core.learning.online import LearnerConfig
+from hopper_core.robot.params import DEFAULT_PARAMS
+from hopper_experiments.wear import (
     DEFAULT_WEAR,
     WEAR_ITEMS,
     WearConfig,

@@ -14,11 +14,11 @@ import time
 
 import numpy as np
 
-from hopper_core.episode import run_episode
-from hopper_core.evaluation import evaluate
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import InitialCondition, training_set
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition, training_set
+from hopper_core.task.episode import run_episode
+from hopper_core.task.evaluation import evaluate
 
 PUSH = InitialCondition(vx=0.5 / np.sqrt(2), vy=0.5 / np.sqrt(2), drop_height=0.2)
 

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.evaluation import evaluate_many
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.task.evaluation import evaluate_many
 
 K_FOOT = (0.03, 0.05, 0.08, 0.1, 0.12, 0.15)
 KP_ATT = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0)

@@ -26,14 +26,14 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_bringup.graph_tools import describe_value
 from hopper_bringup.launcher import find_executable
-from hopper_core.controller import ControllerParams, RaibertController
-from hopper_core.episode import Episode, EpisodeConfig
-from hopper_core.gains import GAIN_NAMES, HAND_TUNED, Gains
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.model import JOINT_NAMES
-from hopper_core.params import DEFAULT_PARAMS
-from hopper_core.sim import HopperSim
-from hopper_core.types import SAFE_COMMAND, JointCommand, Observation
+from hopper_core.control.controller import ControllerParams, RaibertController
+from hopper_core.control.gains import GAIN_NAMES, HAND_TUNED, Gains
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.robot.params import DEFAULT_PARAMS
+from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.types import SAFE_COMMAND, JointCommand, Observation
+from hopper_core.task.episode import Episode, EpisodeConfig
 from hopper_ros import interfaces as hi
 
 from .graph_harness import HOPPER, Graph, Observer, reserved_domain, running_graph, wait_for

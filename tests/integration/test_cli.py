@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.config import load_config
 from hopper_bringup.launcher import find_executable
-from hopper_core.gains import HAND_TUNED, Gains
+from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_ros import interfaces as hi
 
 from .graph_harness import (

@@ -11,7 +11,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from hopper_core.gains import GAIN_NAMES, HAND_TUNED, Gains
+from hopper_core.control.gains import GAIN_NAMES, HAND_TUNED, Gains
 from hopper_ros import interfaces as hi
 from raibert_controller.controller_node import ControllerNode
 

@@ -22,9 +22,9 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.gains import Gains
-from hopper_core.online import q_digest
-from hopper_core.qfunction import RBFQFunction
+from hopper_core.control.gains import Gains
+from hopper_core.learning.online import q_digest
+from hopper_core.learning.qfunction import RBFQFunction
 from hopper_ros import interfaces as hi
 
 from .graph_harness import (

@@ -17,11 +17,11 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from hopper_bringup.launcher import find_executable
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import RandomGainsPolicy
-from hopper_core.types import quaternion_to_rpy
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import RandomGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.robot.types import quaternion_to_rpy
+from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
 from .graph_harness import (

@@ -14,10 +14,10 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 
 from hopper_bringup.launcher import find_executable
-from hopper_core.gains import HAND_TUNED
-from hopper_core.initial_conditions import training_set
-from hopper_core.online import q_digest
-from hopper_core.qfunction import RBFQFunction
+from hopper_core.control.gains import HAND_TUNED
+from hopper_core.learning.online import q_digest
+from hopper_core.learning.qfunction import RBFQFunction
+from hopper_core.robot.initial_conditions import training_set
 from hopper_ros import interfaces as hi
 
 from .graph_harness import NodeOutput, Observer, hopper_launch, launch_env, reserved_domain, running_graph, wait_for

@@ -9,11 +9,11 @@ from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.pushes import PushConfig, parse_pushes
-from hopper_core.types import quaternion_to_matrix
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.robot.pushes import PushConfig, parse_pushes
+from hopper_core.robot.types import quaternion_to_matrix
+from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
 from .graph_harness import running_graph

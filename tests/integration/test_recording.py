@@ -26,11 +26,11 @@ from rosbags.interfaces import QosDurability, QosHistory, QosReliability
 from rosbags.typesys import Stores, get_typestore
 
 from hopper_bringup.recording import GRAPH_TOPICS, format_bag_info, read_bag_info
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.gains import GAIN_NAMES, HAND_TUNED
-from hopper_core.initial_conditions import test_set
-from hopper_core.model import JOINT_NAMES
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.gains import GAIN_NAMES, HAND_TUNED
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
 from .graph_harness import HOPPER, hopper_launch

@@ -7,7 +7,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.policy import RandomGainsPolicy
+from hopper_core.control.policy import RandomGainsPolicy
 from hopper_ros import interfaces as hi
 
 from .graph_harness import running_graph

@@ -13,10 +13,10 @@ from rclpy.parameter_client import AsyncParameterClient
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.launcher import find_executable
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.params import DEFAULT_PARAMS
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.params import DEFAULT_PARAMS
+from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
 from .graph_harness import HOPPER, reserved_domain, running_graph, wait_for

@@ -17,6 +17,7 @@
   <exec_depend>raibert_controller</exec_depend>
   <exec_depend>q_scheduler</exec_depend>
   <exec_depend>hopper_core</exec_depend>
+  <exec_depend>hopper_experiments</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <!-- launch/hopper.launch.py, on a full ROS 2 install -->
   <exec_depend>launch</exec_depend>

@@ -20,5 +20,4 @@ setup(
     description="Raibert hopper model, simulation, controller, episodes, evaluation and learning (no ROS).",
     license="Apache-2.0",
     python_requires=">=3.11",
-    entry_points={"console_scripts": ["hopper-demo = hopper_core.demo:main"]},
 )

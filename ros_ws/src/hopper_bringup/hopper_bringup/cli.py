@@ -86,7 +86,7 @@ def _continued_starts(checkpoint: Path) -> list[str]:
     ``first_condition`` is the number of episodes the checkpoint's learner has begun (a ``--set`` still wins)."""
     if not checkpoint.is_file():
         return []
-    from hopper_core.online import OnlineLearner
+    from hopper_core.learning.online import OnlineLearner
 
     seen = OnlineLearner.episodes_in(checkpoint)
     if not seen:  # not a readable checkpoint: the scheduler says why and starts over, from the first start
@@ -263,7 +263,7 @@ def demo_checkpoint(learn: str | None, run_folder: Path) -> str | None:
 def _write_run_folder(bag: Path, header: str, lines: list[str], total: float, summary: object) -> None:
     """Pictures from the bag and a Markdown summary beside it."""
     from hopper_bringup.run_plots import read_bag
-    from hopper_core.plots import plot_run
+    from hopper_experiments.plots import plot_run
 
     pictures = plot_run(read_bag(bag), bag.parent, title=f" ({bag.parent.name})")
     counts = getattr(summary, "counts", {})
@@ -439,8 +439,8 @@ def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
     service.set_defaults(func=cmd_service)
 
 
-PASS_THROUGH = {"reproduce": "hopper_core.reproduce", "plot": "hopper_bringup.run_plots", "wear": "hopper_core.wear",
-                "render": "hopper_core.render"}
+PASS_THROUGH = {"reproduce": "hopper_experiments.reproduce", "plot": "hopper_bringup.run_plots",
+                "wear": "hopper_experiments.wear", "render": "hopper_experiments.render"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 

@@ -20,8 +20,8 @@ from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.run_data import RunCollector
-from hopper_core.gains import GAIN_NAMES
-from hopper_core.types import quaternion_to_rpy
+from hopper_core.control.gains import GAIN_NAMES
+from hopper_core.robot.types import quaternion_to_rpy
 from hopper_ros import interfaces as hi
 
 REDRAW_S = 0.5

@@ -1,4 +1,4 @@
-"""Collect the graph's messages into :class:`hopper_core.plots.RunData`: one place for both the recorded
+"""Collect the graph's messages into :class:`hopper_experiments.plots.RunData`: one place for both the recorded
 bag (``hopper plot RUN_DIR``) and the live window (``hopper launch --plot``).
 
 Simulated time restarts at 0 with every episode; the pictures use run time instead: each episode is laid
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hopper_core.plots import RunData
-from hopper_core.types import ns_to_seconds
+from hopper_core.robot.types import ns_to_seconds
+from hopper_experiments.plots import RunData
 from hopper_ros import interfaces as hi
 
 

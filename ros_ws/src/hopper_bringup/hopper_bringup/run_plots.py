@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from hopper_bringup.run_data import RunCollector
-from hopper_core.plots import RunData, plot_run
-from hopper_core.types import quaternion_to_rpy
+from hopper_core.robot.types import quaternion_to_rpy
+from hopper_experiments.plots import RunData, plot_run
 from hopper_ros import interfaces as hi
 
 TOPICS = (hi.BOUND_TOPIC, hi.Q_VALUES_TOPIC, hi.ODOM_TOPIC)

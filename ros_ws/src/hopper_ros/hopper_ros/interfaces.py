@@ -24,10 +24,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from hopper_core.gains import GAIN_NAMES, Gains
-from hopper_core.model import JOINT_NAMES
-from hopper_core.schedule import UNTAGGED
-from hopper_core.types import JointCommand, Observation, ns_to_seconds
+from hopper_core.control.gains import GAIN_NAMES, Gains
+from hopper_core.control.schedule import UNTAGGED
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.robot.types import JointCommand, Observation, ns_to_seconds
 
 # --- names ---
 SIM_NODE = "hopper_sim"

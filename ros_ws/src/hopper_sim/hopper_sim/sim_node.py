@@ -7,7 +7,7 @@ then every liftoff) it publishes /hopper/bound and takes the scheduler's answer 
 * lockstep (default): the sim waits for the command that answers each tick (``command_timeout_s`` of wall
   time at most; then it applies the safe command, counts a timeout and goes on) and, at each decision, for
   the scheduler's gains (``gains_timeout_s``). The graph is then deterministic: the same trajectory as
-  ``hopper_core.episode.run_episode`` for the same seed and gains.
+  ``hopper_core.task.episode.run_episode`` for the same seed and gains.
 * realtime: ticks are paced by the wall clock; a command that has not arrived within the tick is late, the
   previous command is reused and the late tick counted.
 
@@ -15,7 +15,7 @@ Episodes run one after another from the configured initial conditions; simulated
 each episode (like a simulator reset). The counters are published on /diagnostics.
 
 Pushes: the ``pushes`` / ``random_pushes`` parameters give every episode its pushes (deterministic in lockstep:
-the same as ``hopper_core.episode.run_episode`` with the same ``EpisodeConfig.pushes``); a person pushes the
+the same as ``hopper_core.task.episode.run_episode`` with the same ``EpisodeConfig.pushes``); a person pushes the
 running robot by publishing a ``geometry_msgs/Vector3`` on /hopper_sim/push (velocity change, m/s) or
 /hopper_sim/impulse (N s over ``push_duration_s``), along odom x and y; it acts at the next tick.
 
@@ -48,17 +48,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from hopper_core import initial_conditions as sets
-from hopper_core.episode import Episode, EpisodeConfig, Tick
-from hopper_core.gains import HAND_TUNED
-from hopper_core.initial_conditions import InitialCondition, sample_initial_conditions
-from hopper_core.model import JOINT_NAMES
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.policy import scheduler_state
-from hopper_core.pushes import PUSH_KINDS, PUSH_UNITS, Push, PushConfig, PushKind, format_pushes, parse_pushes
-from hopper_core.schedule import GainSchedule
-from hopper_core.sim import RUNTIME_PARAMS, URDF_FIELDS, HopperSim
-from hopper_core.types import SAFE_COMMAND, JointCommand
+from hopper_core.control.gains import HAND_TUNED
+from hopper_core.control.policy import scheduler_state
+from hopper_core.control.schedule import GainSchedule
+from hopper_core.robot import initial_conditions as sets
+from hopper_core.robot.initial_conditions import InitialCondition, sample_initial_conditions
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.pushes import PUSH_KINDS, PUSH_UNITS, Push, PushConfig, PushKind, format_pushes, parse_pushes
+from hopper_core.robot.sim import RUNTIME_PARAMS, URDF_FIELDS, HopperSim
+from hopper_core.robot.types import SAFE_COMMAND, JointCommand
+from hopper_core.task.episode import Episode, EpisodeConfig, Tick
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     ParamSpec,
@@ -132,14 +132,14 @@ WEAR_PARAMS = [
               -0.35, 0.35),
     ParamSpec("imu_pitch_bias", _D.imu_pitch_bias, "wear: bias added to the measured body pitch, rad", -0.35, 0.35),
 ]
-"""Runtime robot parameters (a subset of :data:`hopper_core.sim.RUNTIME_PARAMS`), defaults from DEFAULT_PARAMS."""
+"""Runtime robot parameters (a subset of :data:`hopper_core.robot.sim.RUNTIME_PARAMS`), defaults from DEFAULT_PARAMS."""
 BODY_PARAMS = [
     ParamSpec("hip_limit", _D.hip_limit, "wear: +- range of both hip joints, rad (a new body: from the next "
               "episode)", 0.05, 1.5),
     ParamSpec("body_mass", _D.body_mass, "wear or payload: body mass, kg (a new body: from the next episode)",
               1.0, 100.0),
 ]
-"""Robot parameters baked into the body (:data:`hopper_core.sim.URDF_FIELDS`): they act from the next episode."""
+"""Robot parameters baked into the body (:data:`hopper_core.robot.sim.URDF_FIELDS`): they act from the next episode."""
 WEAR_UNITS = {"spring_stiffness": "N/m", "spring_damping": "N s/m", "hip_torque_limit": "N m",
               "hip_velocity_limit": "rad/s", "foot_friction": "", "imu_roll_bias": "rad", "imu_pitch_bias": "rad",
               "hip_limit": "rad", "body_mass": "kg"}

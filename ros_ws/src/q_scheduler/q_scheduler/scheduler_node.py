@@ -3,7 +3,7 @@
 It asks a hopper_core gain policy for the gains of each bound and publishes them tagged with the bound's
 start time (so they are in force from exactly that tick). Policies: ``fixed`` (the hand-tuned gains, or the
 ``k_foot``/``kp_att``/``kd_att`` parameters), ``random`` per bound, or ``learning``: online epsilon-greedy
-SARSA / Q-learning (:mod:`hopper_core.online`), one step per bound, learning from the reward of every bound the
+SARSA / Q-learning (:mod:`hopper_core.learning.online`), one step per bound, learning from the reward of every bound the
 simulation reports, with per-episode statistics on /hopper/scheduler/stats.
 
 Learning starts, in this order of preference: from ``checkpoint_path`` if that file exists (the same Q_i,
@@ -31,8 +31,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.gains import GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.online import (
+from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
+from hopper_core.learning.online import (
     ALGORITHMS,
     EpisodeStats,
     LearnerConfig,
@@ -41,8 +42,7 @@ from hopper_core.online import (
     learning_paths_problem,
     q_digest,
 )
-from hopper_core.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
-from hopper_core.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
+from hopper_core.learning.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     FatalNodeError,

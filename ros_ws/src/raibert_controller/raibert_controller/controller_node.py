@@ -21,12 +21,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.controller import ControllerParams, RaibertController
-from hopper_core.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
-from hopper_core.model import JOINT_NAMES
-from hopper_core.phase import LIFTOFF
-from hopper_core.schedule import GainSchedule
-from hopper_core.types import Observation
+from hopper_core.control.controller import ControllerParams, RaibertController
+from hopper_core.control.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.schedule import GainSchedule
+from hopper_core.robot.model import JOINT_NAMES
+from hopper_core.robot.phase import LIFTOFF
+from hopper_core.robot.types import Observation
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     ParamSpec,

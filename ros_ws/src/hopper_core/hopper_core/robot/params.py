@@ -1,7 +1,7 @@
 """Physical parameters of the hopper: the one place where the robot is described.
 
 Every quantity is SI (m, kg, s, N, N m, rad). The URDF shipped in ``urdf/hopper.urdf`` is rendered
-from :data:`DEFAULT_PARAMS` by :func:`hopper_core.model.render_urdf`; a test keeps the two in step, so
+from :data:`DEFAULT_PARAMS` by :func:`hopper_core.robot.model.render_urdf`; a test keeps the two in step, so
 change numbers here and run ``make urdf``.
 
 Why these numbers (see docs/robot.md for the longer story):

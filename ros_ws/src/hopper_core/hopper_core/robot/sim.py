@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.bullet import pybullet
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.model import JOINT_NAMES, render_urdf, shipped_urdf_path
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.types import (
+from hopper_core.robot.bullet import pybullet
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.model import JOINT_NAMES, render_urdf, shipped_urdf_path
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.types import (
     SAFE_COMMAND,
     JointCommand,
     Observation,
@@ -191,7 +191,7 @@ class HopperSim:
     def command(self, cmd: JointCommand) -> JointCommand:
         """Set the actuator command held from now on, clipped to the actuator limits; returns what is applied.
 
-        A non-finite command is replaced by :data:`~hopper_core.types.SAFE_COMMAND`.
+        A non-finite command is replaced by :data:`~hopper_core.robot.types.SAFE_COMMAND`.
         """
         values = cmd.as_array()
         if not np.all(np.isfinite(values)):

@@ -40,7 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.gains import HAND_TUNED, gain_bounds
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import GainsPolicy
 
 STATE_DIM = 6
 ACTION_DIM = 3
@@ -309,3 +310,17 @@ class RBFQFunction:
                        data["candidates"], float(data["sigma2"]), str(data["kernel_norm"]), settings)
         except (TypeError, ValueError) as exc:  # e.g. a sigma2 that is text, or a kernel_norm of another name
             raise QFileError(f"{path}: {exc}") from None
+
+
+# --- acting on it ---
+class GreedyQPolicy(GainsPolicy):
+    """The candidate gains with the highest Q(s, a): a learned schedule, acting without exploring."""
+
+    def __init__(self, q: RBFQFunction) -> None:
+        self.q = q
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return Gains.from_array(self.q.candidates[self.q.greedy(state)])
+
+    def __repr__(self) -> str:
+        return f"GreedyQPolicy({self.q.n_kernels} kernels, {len(self.q.candidates)} candidates)"

@@ -15,7 +15,7 @@ Two batch learners:
   depend on the order of the data.
 
 Measured on small data (6 episodes, 10 kernels): the report's rule with unscaled kernels diverges (the
-bootstrap grows by gamma * sum_i k_i > 1, see :mod:`hopper_core.qfunction`); with the report's constant it
+bootstrap grows by gamma * sum_i k_i > 1, see :mod:`hopper_core.learning.qfunction`); with the report's constant it
 is stable but Q is almost myopic.
 """
 
@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopper_core.episode import EpisodeResult
-from hopper_core.qfunction import RBFQFunction, apply_rule, report_constant, semi_mdp_discount
+from hopper_core.learning.qfunction import RBFQFunction, apply_rule, report_constant, semi_mdp_discount
+from hopper_core.task.episode import EpisodeResult
 
 
 @dataclass(frozen=True)

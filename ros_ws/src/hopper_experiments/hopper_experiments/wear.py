@@ -9,13 +9,13 @@ and the run goes on for ``episodes_after`` episodes. Methods:
 * ``hand_tuned``: the hand-tuned gains throughout;
 * ``batch_frozen``: the greedy schedule of the report's experiment 1 (batch-trained on that seed's
   ``make reproduce`` data, before any wear), never updated;
-* ``sarsa`` and ``q_learning``: :class:`~hopper_core.online.OnlineLearner` with its defaults, from scratch
+* ``sarsa`` and ``q_learning``: :class:`~hopper_core.learning.online.OnlineLearner` with its defaults, from scratch
   (its warm-up runs in the first episodes), learning through the wear.
 
 Measured for each: the mean return of the last block before the wear and of every block after it, fall
 rates, and the recovery time: episodes after the wear until the trailing block mean is back within
 ``recovery_tolerance`` of the method's own pre-wear block mean (none if it never is). Means over seeds and
-episodes with 95% bootstrap intervals (seeds and episodes resampled, see :mod:`hopper_core.stats`).
+episodes with 95% bootstrap intervals (seeds and episodes resampled, see :mod:`hopper_experiments.stats`).
 
 The runs are in-process: the graph gives the same returns episode for episode (bench_online_graph.py checks
 it), and 5 seeds x 4 methods x 250 episodes through the graph would take hours on two cores.
@@ -36,16 +36,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.episode import EpisodeConfig, run_episode
-from hopper_core.experiment_cli import experiment_config, experiment_parser, run_and_show
-from hopper_core.initial_conditions import SET_SPEED_SD, sample_initial_conditions
-from hopper_core.online import LearnerConfig, OnlineLearner
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.policy import FixedGainsPolicy, GainsPolicy, GreedyQPolicy
-from hopper_core.qfunction import RBFQFunction
-from hopper_core.reproduce import ReproduceConfig, collect_dataset, experiment1
-from hopper_core.sim import HopperSim
-from hopper_core.stats import bootstrap_ci
+from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
+from hopper_core.learning.online import LearnerConfig, OnlineLearner
+from hopper_core.learning.qfunction import GreedyQPolicy, RBFQFunction
+from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_experiments.experiment_cli import experiment_config, experiment_parser, run_and_show
+from hopper_experiments.reproduce import ReproduceConfig, collect_dataset, experiment1
+from hopper_experiments.stats import bootstrap_ci
 
 WEAR_SEED = 20_240_503  # the generator of the wear runs' starts (not the training or test sets')
 METHODS = ("hand_tuned", "batch_frozen", "sarsa", "q_learning")

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from hopper_core.episode import EpisodeConfig, EpisodeResult, run_episode
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.policy import GainsPolicy
-from hopper_core.sim import HopperSim
+from hopper_core.control.policy import GainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.simulator import Simulator
+from hopper_core.task.episode import EpisodeConfig, EpisodeResult, run_episode
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class Evaluation:
         return {"atr": self.atr, "fall_rate": self.fall_rate, "episodes": len(self.totals)}
 
 
-_worker_sim: HopperSim | None = None
+_worker_sim: Simulator | None = None
 
 Job = tuple[int, InitialCondition, GainsPolicy]
 """One episode to run: (episode index given to the policy, initial condition, policy)."""
@@ -53,6 +53,8 @@ def _episode_job(args: tuple[Job, EpisodeConfig]) -> EpisodeResult:
     global _worker_sim
     (index, ic, policy), config = args
     if _worker_sim is None:
+        from hopper_core.robot.sim import HopperSim
+
         _worker_sim = HopperSim(config.robot)
     return run_episode(ic, policy, config, sim=_worker_sim, episode=index)
 
@@ -68,6 +70,8 @@ def run_jobs(jobs: Sequence[Job], config: EpisodeConfig | None = None, workers: 
     bar = _progress_bar(len(jobs), progress)
     try:
         if workers <= 1 or len(jobs) <= 1:
+            from hopper_core.robot.sim import HopperSim
+
             with HopperSim(config.robot) as sim:
                 results = []
                 for index, ic, policy in jobs:

@@ -7,12 +7,12 @@ import math
 import sys
 import time
 
-from hopper_core.episode import EpisodeConfig, EpisodeResult, run_episode
-from hopper_core.evaluation import evaluate
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import test_set
-from hopper_core.policy import FixedGainsPolicy
-from hopper_core.sim import HopperSim
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import test_set
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import EpisodeConfig, EpisodeResult, run_episode
+from hopper_core.task.evaluation import evaluate
 
 
 def hop_table(result: EpisodeResult) -> str:

@@ -13,15 +13,11 @@ at every liftoff: the gains then hold for the whole flight (foot placement) and 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.types import Observation
-
-if TYPE_CHECKING:
-    from hopper_core.qfunction import RBFQFunction
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.robot.types import Observation
 
 STATE_NAMES = ("xdot", "ydot", "theta_body", "phi_body", "theta_hip", "phi_hip")
 
@@ -100,16 +96,3 @@ class RandomGainsPolicy(GainsPolicy):
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         low, high = gain_bounds()
         return Gains.from_array(np.clip(self.center + self.scale * self._rng.standard_normal(3), low, high))
-
-
-class GreedyQPolicy(GainsPolicy):
-    """The candidate gains with the highest Q(s, a): a learned schedule, acting without exploring."""
-
-    def __init__(self, q: RBFQFunction) -> None:
-        self.q = q
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return Gains.from_array(self.q.candidates[self.q.greedy(state)])
-
-    def __repr__(self) -> str:
-        return f"GreedyQPolicy({self.q.n_kernels} kernels, {len(self.q.candidates)} candidates)"

@@ -2,13 +2,14 @@
 
 The scheduler's decision points (release, then every liftoff) are the environment's steps, so an agent
 faces exactly the semi-MDP the ROS scheduler node and the Q-learners see: observe the 6-D scheduler state
-(:data:`hopper_core.policy.STATE_NAMES`), choose gains ``(k_foot, kp_att, kd_att)`` that hold until the
+(:data:`hopper_core.control.policy.STATE_NAMES`), choose gains ``(k_foot, kp_att, kd_att)`` that hold until the
 next decision, receive the bound's summed reward (:attr:`BoundRecord.reward`). The physics is driven by the
-same :class:`~hopper_core.episode.Episode` tick driver and :class:`~hopper_core.controller.RaibertController`
-as :func:`~hopper_core.episode.run_episode`, so fixed gains score here exactly what they score there.
+same :class:`~hopper_core.task.episode.Episode` tick driver and
+:class:`~hopper_core.control.controller.RaibertController` as :func:`~hopper_core.task.episode.run_episode`,
+so fixed gains score here exactly what they score there.
 
 An episode is ~10 bounds. ``terminated`` means the robot fell; ``truncated`` means the 500 reward steps
-(5 s) ran out. Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_core.gym_env:
+(5 s) ran out. Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_experiments.gym_env:
 HopperGain-v0")`` imports it for you.
 """
 
@@ -20,12 +21,12 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from hopper_core.controller import RaibertController
-from hopper_core.episode import Episode, EpisodeConfig, Tick
-from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.initial_conditions import SET_SPEED_SD, InitialCondition, sample_initial_conditions
-from hopper_core.policy import STATE_NAMES, BoundRecord, scheduler_state
-from hopper_core.sim import HopperSim
+from hopper_core.control.controller import RaibertController
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import STATE_NAMES, BoundRecord, scheduler_state
+from hopper_core.robot.initial_conditions import SET_SPEED_SD, InitialCondition, sample_initial_conditions
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import Episode, EpisodeConfig, Tick
 
 ENV_ID = "HopperGain-v0"
 
@@ -41,7 +42,7 @@ DEFAULT_CANDIDATES = np.array([HAND_TUNED.as_array() * s for s in (
 class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
     """Choose the controller gains of each bound of a hopper episode.
 
-    ``action_type="box"``: the action is the gain vector, inside :func:`~hopper_core.gains.gain_bounds`;
+    ``action_type="box"``: the action is the gain vector, inside :func:`~hopper_core.control.gains.gain_bounds`;
     values outside are clipped to it (as every scheduler's are, :meth:`Gains.clipped`) and non-finite
     values raise ``ValueError``. ``action_type="discrete"``: the action indexes ``candidates`` (C, 3),
     default :data:`DEFAULT_CANDIDATES`.
@@ -141,4 +142,4 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
 
 
 if ENV_ID not in gymnasium.registry:  # a second import (or a reload) must not re-register
-    gymnasium.register(id=ENV_ID, entry_point="hopper_core.gym_env:HopperGainEnv")
+    gymnasium.register(id=ENV_ID, entry_point="hopper_experiments.gym_env:HopperGainEnv")

@@ -1,9 +1,9 @@
 """Headless rendering of one episode to an animated GIF (``hopper render``).
 
 Why: to see what a gain schedule does (a fall, a rocking recovery, a drift) without a display. The episode
-is :func:`hopper_core.episode.run_episode` itself, its per-tick hook taking the frames (one loop to keep);
+is :func:`hopper_core.task.episode.run_episode` itself, its per-tick hook taking the frames (one loop to keep);
 a frame is taken every ``1 / fps`` simulated seconds with PyBullet's CPU TinyRenderer
-(:meth:`hopper_core.sim.HopperSim.camera_image`), from a camera that follows the body over the ground (its
+(:meth:`hopper_core.robot.sim.HopperSim.camera_image`), from a camera that follows the body over the ground (its
 height stays fixed, so hops show as the robot rising and falling over the checker). Each frame is stamped
 with the simulated time and the gains in force. If the robot falls, the world keeps running with the safe
 command (hips still, no thrust) so the GIF shows the fall and lasts the time asked.
@@ -24,13 +24,13 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from hopper_core.episode import Episode, EpisodeConfig, EpisodeResult, Tick, run_episode
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import InitialCondition, test_set
-from hopper_core.policy import FixedGainsPolicy, GainsPolicy
-from hopper_core.reward import REWARD_PERIOD
-from hopper_core.sim import HopperSim
-from hopper_core.types import SAFE_COMMAND
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition, test_set
+from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.types import SAFE_COMMAND
+from hopper_core.task.episode import Episode, EpisodeConfig, EpisodeResult, Tick, run_episode
+from hopper_core.task.reward import REWARD_PERIOD
 
 
 @dataclass(frozen=True)

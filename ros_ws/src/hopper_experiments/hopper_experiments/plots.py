@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.gains import GAIN_NAMES
+from hopper_core.control.gains import GAIN_NAMES
 
 GAIN_UNITS = {"k_foot": "s", "kp_att": "1/s", "kd_att": "1"}
 

@@ -1,7 +1,7 @@
 """Raibert's three-part hopping controller: foot placement, stance attitude servo, thrust for height.
 
-Pure Python and numpy; it sees only sensor data (:class:`~hopper_core.types.Observation`) and never the
-spring force. The scheduled gains (:class:`~hopper_core.gains.Gains`) can be swapped at any tick.
+Pure Python and numpy; it sees only sensor data (:class:`~hopper_core.robot.types.Observation`) and never the
+spring force. The scheduled gains (:class:`~hopper_core.control.gains.Gains`) can be swapped at any tick.
 
 Sign conventions (REP-103): roll about x, pitch about y, both positive by the right-hand rule. With the hip
 at zero the leg points along -z of the body. The leg's direction in the world is the body's attitude
@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.phase import APEX, LIFTOFF, Phase, PhaseConfig, PhaseDetector
-from hopper_core.types import JointCommand, Observation
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.phase import APEX, LIFTOFF, Phase, PhaseConfig, PhaseDetector
+from hopper_core.robot.types import JointCommand, Observation
 
 
 @dataclass(frozen=True)

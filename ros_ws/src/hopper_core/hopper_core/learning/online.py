@@ -13,7 +13,7 @@ of the bound that just closed, (s, a, r = the bound's reward, tau = its 10 ms re
 argmax with random tie-breaks); epsilon = max(epsilon_min, epsilon * epsilon_decay^k) in the k-th episode
 since learning began.
 
-Starting point: a given :class:`~hopper_core.qfunction.RBFQFunction` (batch-trained, from a file, or a
+Starting point: a given :class:`~hopper_core.learning.qfunction.RBFQFunction` (batch-trained, from a file, or a
 checkpoint), or from scratch: ``warmup_bounds`` transitions with random gains around the hand-tuned ones
 (``warmup_scale``: per gain, N(0, scale^2) around (0.08, 30, 0.1), clipped to the safe ranges; the default
 (0.04, 6, 0.15) is about half the plateau of good fixed gains of the sweep in docs/robot.md: k_foot 0.03-0.15
@@ -68,9 +68,9 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.policy import BoundRecord, GainsPolicy
-from hopper_core.qfunction import (
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import BoundRecord, GainsPolicy
+from hopper_core.learning.qfunction import (
     KERNEL_NORMS,
     UPDATE_RULES,
     QFileError,
@@ -518,7 +518,7 @@ class OnlineLearner(GainsPolicy):
         """A learner that continues from a checkpoint (or any Q-function file: then counters start at 0).
 
         ``config`` None: the hyperparameters saved in the file; otherwise these (counters, generator and Q_i
-        always come from the file). Raises :class:`~hopper_core.qfunction.QFileError` for an unusable file.
+        always come from the file). Raises :class:`~hopper_core.learning.qfunction.QFileError` for an unusable file.
         """
         q = RBFQFunction.load(Path(path))
         s = q.settings

@@ -18,16 +18,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hopper_core.controller import ControllerParams, RaibertController
-from hopper_core.gains import Gains
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.params import DEFAULT_PARAMS, HopperParams
-from hopper_core.phase import LIFTOFF, PhaseDetector
-from hopper_core.policy import BoundRecord, GainsPolicy, scheduler_state
-from hopper_core.pushes import Push, PushQueue
-from hopper_core.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, step_reward
-from hopper_core.sim import HopperSim
-from hopper_core.types import JointCommand, Observation
+from hopper_core.control.controller import ControllerParams, RaibertController
+from hopper_core.control.gains import Gains
+from hopper_core.control.policy import BoundRecord, GainsPolicy, scheduler_state
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.phase import LIFTOFF, PhaseDetector
+from hopper_core.robot.pushes import Push, PushQueue
+from hopper_core.robot.simulator import Simulator
+from hopper_core.robot.types import JointCommand, Observation
+from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, step_reward
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class EpisodeConfig:
     control_rate_hz: float = 200.0
     max_steps: int = EPISODE_STEPS
     reward_lambda: float = REWARD_LAMBDA
-    pushes: tuple[Push, ...] = ()  # horizontal disturbances of this episode (hopper_core.pushes)
+    pushes: tuple[Push, ...] = ()  # horizontal disturbances of this episode (hopper_core.robot.pushes)
 
     def __post_init__(self) -> None:
         if self.control_rate_hz <= 0 or self.control_rate_hz > self.robot.physics_rate_hz:
@@ -51,7 +51,7 @@ class EpisodeConfig:
         _whole("physics steps per control tick", self.robot.physics_rate_hz / self.control_rate_hz)
         _whole("control ticks per 10 ms reward step", REWARD_PERIOD * self.control_rate_hz)
         if not all(isinstance(p, Push) for p in self.pushes):
-            raise ValueError(f"pushes must be hopper_core.pushes.Push values, got {self.pushes!r}")
+            raise ValueError(f"pushes must be hopper_core.robot.pushes.Push values, got {self.pushes!r}")
 
     @property
     def substeps(self) -> int:
@@ -163,7 +163,7 @@ class Episode:
     in-process runner produce the same trajectory for the same commands.
     """
 
-    def __init__(self, sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, record: bool = False) -> None:
+    def __init__(self, sim: Simulator, ic: InitialCondition, config: EpisodeConfig, record: bool = False) -> None:
         sim.use_params(config.robot)  # a reused simulation takes on this episode's robot, body included
         self.sim, self.config, self.record = sim, config, record
         sim.reset(ic)
@@ -262,7 +262,7 @@ def run_episode(
     ic: InitialCondition,
     policy: GainsPolicy,
     config: EpisodeConfig | None = None,
-    sim: HopperSim | None = None,
+    sim: Simulator | None = None,
     episode: int = 0,
     record: bool = False,
     on_tick: TickHook | None = None,
@@ -276,7 +276,10 @@ def run_episode(
     """
     config = config if config is not None else EpisodeConfig()
     own_sim = sim is None
-    sim = sim if sim is not None else HopperSim(config.robot)
+    if sim is None:
+        from hopper_core.robot.sim import HopperSim  # PyBullet, only when no simulator is given
+
+        sim = HopperSim(config.robot)
     try:
         run = Episode(sim, ic, config, record)
         controller = RaibertController(config.controller)

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopper_core.evaluation import evaluate_many
-from hopper_core.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.initial_conditions import InitialCondition
-from hopper_core.policy import FixedGainsPolicy
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.task.evaluation import evaluate_many
 
 
 def to_unit(gains: np.ndarray) -> np.ndarray:

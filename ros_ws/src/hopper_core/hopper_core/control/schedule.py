@@ -10,7 +10,7 @@ what was in force in every bound.
 
 from __future__ import annotations
 
-from hopper_core.gains import Gains
+from hopper_core.control.gains import Gains
 
 UNTAGGED = -1
 """Tag of gains that apply from the next bound."""

@@ -11,12 +11,12 @@ Per training seed:
    well (schedules that choose like an earlier one reuse its episodes exactly, so this is cheap while the
    greedy choices do not change; ``exp2_eval_every`` thins it out if they do).
 3. An extension: fitted Q iteration to the fixed point of the report's rule with partition-normalised
-   kernels (a stable averager, see :mod:`hopper_core.batch`), sigma^2 = ``fqi_sigma2``.
+   kernels (a stable averager, see :mod:`hopper_core.learning.batch`), sigma^2 = ``fqi_sigma2``.
 4. Baselines: random gains per bound (the data-collecting policy); the best fixed gains CMA-ES finds on
    training starts with the same episode budget as the data (``n_episodes``).
 
 The hand-tuned gains are evaluated once (they do not depend on a seed). Every policy meets the same 30
-test starts. The table reports mean ATR and fall rate with two-level bootstrap CIs (:mod:`hopper_core.stats`)
+test starts. The table reports mean ATR and fall rate with two-level bootstrap CIs (:mod:`hopper_experiments.stats`)
 and paired per-case comparisons against the hand-tuned and the best fixed gains.
 """
 
@@ -34,15 +34,21 @@ from pathlib import Path
 
 import numpy as np
 
-from hopper_core.batch import TRANSITION_FIELDS, Transitions, batch_pass, fitted_q_iteration, transitions_from_episodes
-from hopper_core.evaluation import Evaluation, evaluate_deterministic, evaluate_many, run_episodes
-from hopper_core.experiment_cli import at_least_one, experiment_config, experiment_parser, run_and_show
-from hopper_core.gains import HAND_TUNED, Gains
-from hopper_core.initial_conditions import SET_SPEED_SD, TRAIN_SEED, sample_initial_conditions, test_set
-from hopper_core.policy import FixedGainsPolicy, GainsPolicy, GreedyQPolicy, RandomGainsPolicy
-from hopper_core.qfunction import RBFQFunction
-from hopper_core.stats import bootstrap_ci, paired_comparison
-from hopper_core.tuning import best_fixed_gains
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
+from hopper_core.learning.batch import (
+    TRANSITION_FIELDS,
+    Transitions,
+    batch_pass,
+    fitted_q_iteration,
+    transitions_from_episodes,
+)
+from hopper_core.learning.qfunction import GreedyQPolicy, RBFQFunction
+from hopper_core.learning.tuning import best_fixed_gains
+from hopper_core.robot.initial_conditions import SET_SPEED_SD, TRAIN_SEED, sample_initial_conditions, test_set
+from hopper_core.task.evaluation import Evaluation, evaluate_deterministic, evaluate_many, run_episodes
+from hopper_experiments.experiment_cli import at_least_one, experiment_config, experiment_parser, run_and_show
+from hopper_experiments.stats import bootstrap_ci, paired_comparison
 
 METHODS = ("hand_tuned", "best_fixed", "random", "learned_exp1", "learned_exp2", "learned_fqi")
 LABELS = {
@@ -91,9 +97,13 @@ class ReproduceConfig:
                         "code": _source_digest(SIMULATION_MODULES + LEARNING_MODULES)})
 
 
-SIMULATION_MODULES = ("params", "model", "sim", "controller", "phase", "episode", "reward", "initial_conditions",
-                      "gains", "policy", "types", "bullet", "evaluation")
-LEARNING_MODULES = ("qfunction", "batch", "tuning", "reproduce")
+SIMULATION_MODULES = tuple(f"hopper_core.robot.{m}" for m in ("params", "model", "sim", "phase", "initial_conditions",
+                                                              "pushes", "types", "bullet")) \
+    + tuple(f"hopper_core.control.{m}" for m in ("controller", "gains", "policy")) \
+    + tuple(f"hopper_core.task.{m}" for m in ("episode", "reward", "evaluation"))
+LEARNING_MODULES = ("hopper_core.learning.qfunction", "hopper_core.learning.batch", "hopper_core.learning.tuning",
+                    "hopper_experiments.reproduce")
+"""The code a cached result depends on: a change of any of these files makes the cache miss."""
 
 
 def _source_digest(modules: tuple[str, ...]) -> str:
@@ -101,7 +111,7 @@ def _source_digest(modules: tuple[str, ...]) -> str:
 
     h = hashlib.sha256()
     for name in modules:
-        h.update(inspect.getsource(importlib.import_module(f"hopper_core.{name}")).encode())
+        h.update(inspect.getsource(importlib.import_module(name)).encode())
     return h.hexdigest()
 
 

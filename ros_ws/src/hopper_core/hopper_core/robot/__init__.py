@@ -1,0 +1,1 @@
+"""The physical robot: parameters (SI), URDF, PyBullet simulation, gait phases, starts, pushes, data types."""
