@@ -27,7 +27,6 @@ from hopper_core.learning.qfunction import QFileError, RBFQFunction
 from hopper_core.robot.model import JOINT_NAMES
 from hopper_core.robot.types import JointCommand, Observation
 from hopper_ros import interfaces as hi
-from hopper_sim.sim_node import _stamp_or_none
 
 PROPERTY = settings(derandomize=True, max_examples=150, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -149,7 +148,7 @@ def test_command_messages_give_finite_commands_or_a_layout_error(msg, joints):
             assert stamp == int(data[0])
             assert command.as_array().tolist() == [by_joint[j] for j in JOINT_NAMES]
         # the sim's fallback: the stamp of a rejected command, if readable (never raises)
-        fallback = _stamp_or_none(msg)
+        fallback = hi.command_stamp(msg)
         assert fallback is None or (isinstance(fallback, int) and fallback >= 0)
 
 
@@ -165,11 +164,11 @@ def test_valid_commands_are_accepted_with_their_stamp_and_values(stamp, values, 
                             leg_thrust=by_joint["leg"])
     assert hi.msg_to_command(msg, order) == (stamp, expected)
     assert layout(hi.command_to_msg(expected, stamp, order)) == layout(msg)
-    assert _stamp_or_none(msg) == stamp
+    assert hi.command_stamp(msg) == stamp
     msg.data[1 + which] = bad
     with pytest.raises(hi.LayoutError, match="non-finite"):
         hi.msg_to_command(msg, order)
-    assert _stamp_or_none(msg) == stamp
+    assert hi.command_stamp(msg) == stamp
 
 
 @PROPERTY

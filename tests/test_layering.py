@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -64,3 +65,22 @@ def test_a_node_imports_only_what_it_runs(module):
 def test_the_learners_and_the_controller_run_without_pybullet():
     for module in ("hopper_core.learning.online", "hopper_core.learning.batch", "hopper_core.control.controller"):
         assert "pybullet" not in modules_after_import(module), module
+
+
+ROS_PACKAGE = ("rclpy", "rcl_interfaces", "builtin_interfaces", "launch", "launch_ros", "ament_index_python")
+
+
+def ros_or_project_dependency(module: str) -> str | None:
+    """The package.xml name of a module's package if it is a ROS package or one of this workspace's, else None."""
+    top = module.split(".")[0]
+    if top in ROS_PACKAGE or top.endswith(("_msgs", "_srvs")) or (SRC / top / "package.xml").exists():
+        return top
+    return None
+
+
+@pytest.mark.parametrize("package", sorted(p.parent.name for p in SRC.glob("*/package.xml")))
+def test_a_package_declares_the_ros_and_workspace_packages_it_imports(package):
+    declared = set(re.findall(r"<exec_depend>([\w-]+)</exec_depend>", (SRC / package / "package.xml").read_text()))
+    used = {dependency for path in (SRC / package).rglob("*.py") if "egg-info" not in str(path)
+            for name in imported_modules(path) if (dependency := ros_or_project_dependency(name))}
+    assert used - {package} <= declared, f"{package}/package.xml lacks {sorted(used - {package} - declared)}"

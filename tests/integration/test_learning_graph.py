@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import re
 import signal
@@ -11,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool
 
+from hopper_bringup import graph_tools
 from hopper_bringup.launcher import find_executable
 from hopper_core.control.gains import HAND_TUNED
 from hopper_core.learning.online import q_digest
@@ -27,14 +26,7 @@ pytestmark = pytest.mark.integration
 
 def set_paused(observer: Observer, paused: bool) -> None:
     """Pause or resume the simulation between ticks (idempotent: repeated until an answer arrives)."""
-    client = observer.node.create_client(SetBool, hi.PAUSE_SERVICE)
-    observer.wait_for(client.service_is_ready, 30, hi.PAUSE_SERVICE)
-    for _ in range(10):
-        future = client.call_async(SetBool.Request(data=paused))
-        with contextlib.suppress(AssertionError):
-            observer.wait_for(future.done, 3, f"{hi.PAUSE_SERVICE} to answer")
-            return
-    raise AssertionError(f"{hi.PAUSE_SERVICE} never answered")
+    graph_tools.set_paused(observer.node, observer.spin, paused, timeout=60)
 
 
 def test_learning_scheduler_learns_checkpoints_and_resumes_the_same_q(tmp_path):

@@ -68,3 +68,55 @@ def test_subscription_poller_delivers_to_the_callback_and_returns_false_when_not
     wait_for(lambda: poller.poll(0.05) or bool(got), 10, "the message through the poller")
     assert got == [7.0]
     assert poller.poll(0.0) is False
+
+
+def test_the_private_rclpy_api_the_helpers_use_is_the_locked_version():
+    """wait_for_messages, take_message and prefer_sim_time use rclpy internals (there is no public API for them):
+    they are written against the lock's rclpy, which must be the one installed."""
+    import importlib.metadata
+    from pathlib import Path
+
+    from hopper_ros.node_tools import RCLPY_VERSION
+
+    pinned = [line.split("==")[1].strip() for line in (Path(__file__).parents[2] / "requirements.in").read_text()
+              .splitlines() if line.startswith("ros-jazzy-rclpy==")]
+    assert pinned == [RCLPY_VERSION] and importlib.metadata.version("ros-rclpy") == RCLPY_VERSION
+
+
+def test_wait_for_messages_and_take_message_see_only_what_arrived(node):
+    from hopper_ros.node_tools import take_message, wait_for_messages
+
+    node, _executor = node
+    first = node.create_subscription(Float64MultiArray, "/probe_a", lambda m: None, hi.STATE_QOS)
+    second = node.create_subscription(Float64MultiArray, "/probe_b", lambda m: None, hi.STATE_QOS)
+    pub = node.create_publisher(Float64MultiArray, "/probe_b", hi.STATE_QOS)
+    wait_for(lambda: pub.get_subscription_count() > 0, 10, "the probe's own reader")
+    assert wait_for_messages([first, second], node.context, 0.0) == []
+    pub.publish(Float64MultiArray(data=[3.0, 4.0]))
+    wait_for(lambda: wait_for_messages([first, second], node.context, 0.05) == [second], 10,
+             "the message on the second subscription alone")
+    message, info = take_message(second)
+    assert list(message.data) == [3.0, 4.0] and info["publication_sequence_number"] >= 1
+    assert take_message(second) is None and take_message(first) is None
+    pub.publish(Float64MultiArray(data=[5.0]))
+    wait_for(lambda: wait_for_messages([second], node.context, 0.05) == [second], 10, "the next message")
+    raw, _info = take_message(second, raw=True)
+    assert isinstance(raw, bytes) and len(raw) > 8
+
+
+def test_prefer_sim_time_leaves_an_explicit_choice_alone():
+    from rclpy.context import Context
+
+    from hopper_ros.node_tools import prefer_sim_time
+
+    with reserved_domain() as domain:
+        for args, expected in ((["--ros-args", "-p", "use_sim_time:=false"], False), ([], True)):
+            context = Context()
+            rclpy.init(args=["probe", *args], context=context, domain_id=domain)
+            try:
+                probe = Node("sim_time_probe", context=context)
+                prefer_sim_time(probe)
+                assert probe.get_parameter("use_sim_time").value is expected, args
+                probe.destroy_node()
+            finally:
+                rclpy.shutdown(context=context)

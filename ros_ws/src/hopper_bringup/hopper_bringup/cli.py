@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from hopper_bringup.config import NODES, ConfigError, default_config_path, known_parameters, load_config
-from hopper_bringup.launcher import Launcher, find_executable, graph_environment
+from hopper_bringup.launcher import Launcher, find_executable, graph_environment, keep_dds_on_this_host
 
 if TYPE_CHECKING:
     from hopper_bringup.live_plot import LivePlot
@@ -119,7 +119,7 @@ def _live_plot(args: argparse.Namespace) -> LivePlot | None:
     from hopper_bringup.live_plot import LivePlot, require_display
 
     require_display()
-    os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
+    keep_dds_on_this_host()
     return LivePlot()
 
 
@@ -147,7 +147,7 @@ def _launch_recording(args: argparse.Namespace, live: LivePlot | None = None) ->
         parameter_override(text)[1:] == ("start_paused", "true") for text in getattr(args, "set", None) or [])
     node_args = _node_args(args)
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]
-    os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
+    keep_dds_on_this_host()
     launcher = Launcher(config, node_args, respawn=getattr(args, "respawn", False))
     recorder = Recorder(path, unpause=not user_paused,
                         metadata={"config": str(config), "mode": args.mode or "", "episodes": str(args.episodes)})
@@ -199,7 +199,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from hopper_bringup.recording import Recorder, default_record_path
     from hopper_ros import interfaces as hi
 
-    os.environ.update({k: v for k, v in graph_environment().items() if k == "ROS_AUTOMATIC_DISCOVERY_RANGE"})
+    keep_dds_on_this_host()
     bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
     node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, set=args.set,
                                               learn=demo_checkpoint(args.learn, bag.parent)))

@@ -11,11 +11,11 @@ import yaml
 from hopper_ros import interfaces as hi
 
 NODES = {
-    hi.SIM_NODE: ("hopper_sim", "hopper_sim_node", "hopper_sim.sim_node"),
-    hi.CONTROLLER_NODE: ("raibert_controller", "raibert_controller_node", "raibert_controller.controller_node"),
-    hi.SCHEDULER_NODE: ("q_scheduler", "q_scheduler_node", "q_scheduler.scheduler_node"),
+    hi.SIM_NODE: ("hopper_sim", "hopper_sim_node", "hopper_sim.parameters"),
+    hi.CONTROLLER_NODE: ("raibert_controller", "raibert_controller_node", "raibert_controller.parameters"),
+    hi.SCHEDULER_NODE: ("q_scheduler", "q_scheduler_node", "q_scheduler.parameters"),
 }
-"""node name -> (package, executable, module with PARAMS and main)."""
+"""node name -> (package, executable, module with the node's PARAMS)."""
 
 STANDARD_PARAMETERS = {"use_sim_time", "start_type_description_service"}
 """Parameters every rclpy node declares (``hopper param dump`` writes them too)."""

@@ -251,40 +251,65 @@ def _qos_hint(offered: QoSProfile, subscriptions: list[TopicEndpointInfo]) -> st
     return " ".join(sorted(hints))
 
 
-def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
-    """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched.
+class RetriedCall:
+    """A service call repeated every ``retry_s`` until one answer arrives: a response can be lost while the
+    service's side of discovery completes (Fast DDS), so an idempotent call is simply sent again."""
 
-    So nothing the node listens to is missed at the start. A service response can be lost while the
-    service's side of discovery completes (Fast DDS); the call is idempotent, so it is repeated until one
-    answer arrives.
-    """
+    def __init__(self, node: Node, srv_type: Any, name: str, request: Callable[[], Any], retry_s: float = 1.0) -> None:
+        self.node, self.name, self.request, self.retry_s = node, name, request, retry_s
+        self.client = node.create_client(srv_type, name)
+        self.future: Any = None
+        self.called_at = 0.0
+
+    def answered(self) -> bool:
+        return self.future is not None and self.future.done()
+
+    def step(self, now: float) -> None:
+        """Call (again) if the service is there and no answer came within ``retry_s`` of the last call."""
+        if not self.answered() and self.client.service_is_ready() and (
+                self.future is None or now - self.called_at > self.retry_s):
+            self.future = self.client.call_async(self.request())
+            self.called_at = now
+
+    def close(self) -> None:
+        self.node.destroy_client(self.client)
+
+
+def call_until_answered(node: Node, spin: Callable[[], None], srv_type: Any, name: str, request: Callable[[], Any],
+                        timeout: float = 60.0, retry_s: float = 3.0) -> Any:
+    """Block (spinning ``spin``) until an idempotent call is answered; returns the response."""
+    call = RetriedCall(node, srv_type, name, request, retry_s)
+    deadline = time.monotonic() + timeout
+    try:
+        while not call.answered():
+            if time.monotonic() > deadline:
+                raise GraphError(f"timed out after {timeout:g} s waiting for {name}")
+            call.step(time.monotonic())
+            spin()
+        return call.future.result()
+    finally:
+        call.close()
+
+
+def set_paused(node: Node, spin: Callable[[], None], paused: bool, timeout: float = 60.0) -> None:
+    """Pause or resume the simulation between ticks (``/hopper_sim/pause``, repeated until answered)."""
     from std_srvs.srv import SetBool
 
     from hopper_ros import interfaces as hi
 
-    def wait(condition: Callable[[], bool], seconds: float, what: str) -> None:
-        deadline = time.monotonic() + seconds
-        while not condition():
-            if time.monotonic() > deadline:
-                raise GraphError(f"timed out after {seconds:g} s waiting for {what}")
-            spin()
+    call_until_answered(node, spin, SetBool, hi.PAUSE_SERVICE, lambda: SetBool.Request(data=paused), timeout)
 
+
+def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
+    """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched, so
+    nothing the node listens to is missed at the start."""
     deadline = time.monotonic() + timeout
     subscriptions = list(node.subscriptions)
-    wait(lambda: all(s.get_publisher_count() > 0 for s in subscriptions), timeout, "the graph's publishers")
-    client = node.create_client(SetBool, hi.PAUSE_SERVICE)
-    try:
-        wait(client.service_is_ready, max(0.1, deadline - time.monotonic()), f"{hi.PAUSE_SERVICE}")
-        while True:
-            future = client.call_async(SetBool.Request(data=False))
-            try:
-                wait(future.done, min(3.0, max(0.1, deadline - time.monotonic())), f"{hi.PAUSE_SERVICE}")
-                return
-            except GraphError:
-                if time.monotonic() > deadline:
-                    raise
-    finally:
-        node.destroy_client(client)
+    while not all(s.get_publisher_count() > 0 for s in subscriptions):
+        if time.monotonic() > deadline:
+            raise GraphError(f"timed out after {timeout:g} s waiting for the graph's publishers")
+        spin()
+    set_paused(node, spin, False, max(0.1, deadline - time.monotonic()))
 
 
 class GraphClient:
@@ -399,12 +424,9 @@ class GraphClient:
 
     def _qos_for(self, topic: str) -> QoSProfile:
         """A subscription QoS every current publisher of ``topic`` can serve (as ros2 topic echo picks it)."""
-        infos = self.node.get_publishers_info_by_topic(topic)
-        reliable = bool(infos) and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-        latched = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-        return QoSProfile(depth=100,
-                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        from hopper_ros.interfaces import qos_serving
+
+        return qos_serving([i.qos_profile for i in self.node.get_publishers_info_by_topic(topic)])
 
     def echo(self, topic: str, count: int, timeout: float, type_name: str | None = None,
              out: Callable[[str], None] = print) -> int:

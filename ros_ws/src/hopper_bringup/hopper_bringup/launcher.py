@@ -50,6 +50,11 @@ def graph_environment(base: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+def keep_dds_on_this_host() -> None:
+    """This process (a recorder, a plot, the demo's table) joins the graph as its nodes do (graph_environment)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", graph_environment()["ROS_AUTOMATIC_DISCOVERY_RANGE"])
+
+
 @dataclass
 class NodeProcess:
     name: str

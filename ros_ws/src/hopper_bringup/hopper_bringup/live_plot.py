@@ -9,7 +9,6 @@ there is none it says so before anything starts (``hopper plot RUN_DIR`` draws t
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 
 import numpy as np
@@ -21,6 +20,7 @@ from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup.run_data import RunCollector
 from hopper_core.control.gains import GAIN_NAMES
+from hopper_core.robot.display import display_problem
 from hopper_core.robot.types import quaternion_to_rpy
 from hopper_ros import interfaces as hi
 
@@ -29,9 +29,8 @@ REDRAW_S = 0.5
 
 def require_display() -> None:
     """Fail with one clear line where no window can open (before the graph starts)."""
-    if not os.environ.get("DISPLAY"):
-        raise RuntimeError("--plot needs a display and DISPLAY is not set; without one, record the run "
-                           "(--record) and draw it with `hopper plot RUN_DIR`")
+    if problem := display_problem("--plot", "record the run with --record and draw it with `hopper plot RUN_DIR`"):
+        raise RuntimeError(problem)
 
 
 class LivePlot:

@@ -43,7 +43,9 @@ from typing import IO, Any
 import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_parameter_events
 
+from hopper_bringup.graph_tools import RetriedCall
 from hopper_ros import interfaces as hi
+from hopper_ros.node_tools import take_message, wait_for_messages
 
 DIAGNOSTICS_TOPIC = hi.DIAGNOSTICS_TOPIC
 ROSOUT_TOPIC = "/rosout"
@@ -242,15 +244,6 @@ def offered_qos_yaml(offered: Sequence[QoSProfile], known: QoSProfile | None) ->
             entry["history"], entry["depth"] = known.history.name.lower(), int(known.depth)
         entries.append(entry)
     return yaml.safe_dump(entries, sort_keys=False)
-
-
-def _adapted_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
-    """What rosbag2 requests on a discovered topic: RELIABLE / TRANSIENT_LOCAL only if every publisher offers it."""
-    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORD_DEPTH,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 # --- simulated stamps, read from the CDR bytes without deserialising ---
@@ -452,7 +445,7 @@ class _Session:
         self._last_discovery = 0.0
         self._started = time.monotonic()
         self._cpu_start = time.thread_time()
-        self._calls: list[_Call] | None = None
+        self._calls: list[RetriedCall] | None = None
         self._unpause: Any = None
 
     def _subscribe(self, spec: TopicSpec, qos: QoSProfile) -> None:
@@ -498,28 +491,14 @@ class _Session:
                             s.gaps[name] = lost
 
     def _take_ready(self, timeout_s: float) -> int:
-        """Wait on the subscriptions alone (a wait set of just them, as hopper_ros.node_tools does), then take
-        everything queued on each ready one."""
-        from rclpy.impl.implementation_singleton import rclpy_implementation
-
-        channels = list(self.channels.values())
-        context = self.node.context
-        with contextlib.ExitStack() as held:
-            for ch in channels:
-                held.enter_context(ch.subscription.handle)
-            held.enter_context(context.handle)
-            ws = rclpy_implementation.WaitSet(len(channels), 0, 0, 0, 0, 0, context.handle)
-            ws.clear_entities()
-            for ch in channels:
-                ws.add_subscription(ch.subscription.handle)
-            ws.wait(int(timeout_s * 1e9))
-            ready = set(ws.get_ready_entities("subscription"))
-            taken = 0
-            for ch in channels:
-                if ch.subscription.handle.pointer in ready:
-                    while (message := ch.subscription.handle.take_message(ch.subscription.msg_type, True)) is not None:
-                        self._write(ch, *message)
-                        taken += 1
+        """Wait on the subscriptions alone (hopper_ros.node_tools.wait_for_messages), then take everything queued
+        on each ready one, as serialised bytes."""
+        channels = {id(ch.subscription): ch for ch in self.channels.values()}
+        taken = 0
+        for sub in wait_for_messages([ch.subscription for ch in channels.values()], self.node.context, timeout_s):
+            while (message := take_message(sub, raw=True)) is not None:
+                self._write(channels[id(sub)], *message)
+                taken += 1
         return taken
 
     def _write(self, ch: _Channel, data: bytes, info: dict[str, Any]) -> None:
@@ -573,7 +552,7 @@ class _Session:
             offered = [p.qos_profile for p in self.node.get_publishers_info_by_topic(name)]
             if not offered:
                 continue
-            qos = _adapted_qos(offered)
+            qos = hi.qos_serving(offered, RECORD_DEPTH)
             try:
                 self._subscribe(TopicSpec(name, types[0], qos), qos)
             except (ImportError, AttributeError, ValueError) as exc:  # a type this Python cannot import
@@ -602,9 +581,9 @@ class _Session:
                 return
             if unmatched:
                 self.r.log(f"no publisher on {', '.join(unmatched)} after {waited:.0f} s; starting anyway")
-            self._calls = [_Call(self.control, ListParameters, f"/{name}/list_parameters",
+            self._calls = [RetriedCall(self.control, ListParameters, f"/{name}/list_parameters",
                                  lambda: ListParameters.Request(depth=1)) for name in hi.NODE_NAMES]
-            self._unpause = _Call(self.control, SetBool, hi.PAUSE_SERVICE, lambda: SetBool.Request(data=False))
+            self._unpause = RetriedCall(self.control, SetBool, hi.PAUSE_SERVICE, lambda: SetBool.Request(data=False))
         self.executor.spin_once(timeout_sec=0)
         if now - self._started > 2 * self.r.match_timeout_s:
             waiting = [c.name for c in [*self._calls, self._unpause] if not c.answered()]
@@ -620,28 +599,6 @@ class _Session:
                 for call in [*self._calls, self._unpause]:
                     call.close()
                 self.r.unpaused.set()
-
-
-class _Call:
-    """A service call repeated every ``retry_s`` until one answer arrives."""
-
-    def __init__(self, node: Any, srv_type: Any, name: str, request: Callable[[], Any], retry_s: float = 1.0) -> None:
-        self.node, self.name, self.request, self.retry_s = node, name, request, retry_s
-        self.client = node.create_client(srv_type, name)
-        self.future: Any = None
-        self.called_at = 0.0
-
-    def answered(self) -> bool:
-        return self.future is not None and self.future.done()
-
-    def step(self, now: float) -> None:
-        if not self.answered() and self.client.service_is_ready() and (
-                self.future is None or now - self.called_at > self.retry_s):
-            self.future = self.client.call_async(self.request())
-            self.called_at = now
-
-    def close(self) -> None:
-        self.node.destroy_client(self.client)
 
 
 def _subscription_qos(offered: QoSProfile) -> QoSProfile:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -85,6 +86,16 @@ PUSH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=Rel
 Q_VALUES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 """/hopper/scheduler/q_values: one per decision of a learning scheduler."""
+
+def qos_serving(offered: Sequence[QoSProfile], depth: int = 100) -> QoSProfile:
+    """A subscription QoS that every one of these publishers can serve, as ros2 topic echo and rosbag2 pick it:
+    RELIABLE / TRANSIENT_LOCAL only if every publisher offers it (a stricter request would not match them)."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
 
 # --- layouts ---
 BOUND_FIELDS = (
@@ -177,6 +188,33 @@ def msg_to_command(msg: Float64MultiArray, joints: Sequence[str] = JOINT_NAMES) 
     by_joint = dict(zip(joints, values, strict=True))
     assert stamp is not None
     return stamp, JointCommand.from_array(np.array([by_joint[j] for j in JOINT_NAMES]))
+
+
+def command_stamp(msg: Float64MultiArray) -> int | None:
+    """The stamp of a command whose values are unusable, if the stamp itself is readable (so the simulation can
+    answer that tick with the safe command instead of waiting out its timeout)."""
+    if msg.layout.data_offset != 1 or not msg.data:
+        return None
+    stamp = float(msg.data[0])
+    return int(stamp) if math.isfinite(stamp) and stamp >= 0 and stamp == math.floor(stamp) else None
+
+
+# --- diagnostics ---
+DIAGNOSTICS_NAME = f"{SIM_NODE}: lockstep and timing"
+PROBLEM_COUNTS = ("command_timeouts", "late_ticks", "bad_commands")
+"""Counters of ticks without a valid command in time: any of them makes the status WARN."""
+
+
+def diagnostics_msg(counts: dict[str, int], stamp_ns: int) -> DiagnosticArray:
+    """The simulation's counters as one DiagnosticStatus (OK, or WARN with how many ticks had no valid command)."""
+    problems = sum(counts.get(name, 0) for name in PROBLEM_COUNTS)
+    status = DiagnosticStatus(name=DIAGNOSTICS_NAME, hardware_id=SIM_NODE,
+                              level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
+                              message=f"{problems} ticks without a valid command in time" if problems else "ok",
+                              values=[KeyValue(key=k, value=str(v)) for k, v in counts.items()])
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp_of(stamp_ns)
+    return array
 
 
 # --- state ---

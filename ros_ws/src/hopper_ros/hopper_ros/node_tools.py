@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
 import signal
@@ -219,7 +220,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None,
 
 
 def prefer_sim_time(node: Node) -> None:
-    """Use simulated time (/clock) unless the user set ``use_sim_time`` (params file or ``-p``)."""
+    """Use simulated time (/clock) unless the user set ``use_sim_time`` (params file or ``-p``).
+
+    rclpy has no public way to ask whether a parameter was given on the command line (its value alone cannot
+    tell an explicit false from the default), so this reads the node's overrides: private, pinned by the test
+    of :data:`RCLPY_VERSION`."""
     overrides = getattr(node, "_parameter_overrides", {})
     if "use_sim_time" not in overrides:
         node.set_parameters([Parameter("use_sim_time", value=True)])
@@ -245,54 +250,61 @@ class RateLimitedLog:
         self.logger.warning(text + (f" ({extra} more like this suppressed)" if extra else ""))
 
 
-class SubscriptionPoller:
-    """Wait on a few subscriptions alone and hand their messages to the subscriptions' own callbacks.
+# --- waiting on a few subscriptions alone: the one place that uses rclpy's private wait set ---
+RCLPY_VERSION = "7.1.6"
+"""The rclpy these two helpers were written against (the lock's): rclpy has no public wait set or take, so
+tests/integration/test_node_tools.py checks the installed version is this one and that they still work."""
 
-    A lockstep node waits for one message per tick. Spinning the executor for that rebuilds a wait set of
-    every entity of the node (parameter services, timers, QoS event handlers) each time, which costs more
-    than the DDS round trip itself; a wait set holding just these subscriptions (and Ctrl-C) does not. The
-    executor still serves everything else whenever the node spins it.
-    """
+
+def wait_for_messages(subscriptions: Sequence[Any], context: Any, timeout_s: float) -> list[Any]:
+    """Wait up to ``timeout_s`` until one of ``subscriptions`` has a message; returns those that have.
+
+    Spinning an executor for that rebuilds a wait set of every entity of the node (parameter services, timers,
+    QoS event handlers) each time, which costs more than the DDS round trip itself; a wait set of just these
+    subscriptions does not. As in rclpy's executor, every handle is held for the wait, so a shutdown (Ctrl-C)
+    cannot free one under it."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    with ExitStack() as held:
+        for sub in subscriptions:
+            held.enter_context(sub.handle)
+        held.enter_context(context.handle)
+        ws = rclpy_implementation.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+        ws.clear_entities()
+        for sub in subscriptions:
+            ws.add_subscription(sub.handle)
+        ws.wait(max(0, int(timeout_s * 1e9)))
+        ready = set(ws.get_ready_entities("subscription"))
+        return [sub for sub in subscriptions if sub.handle.pointer in ready]
+
+
+def take_message(sub: Any, raw: bool = False) -> tuple[Any, dict[str, Any]] | None:
+    """The next queued message of ``sub`` (serialised bytes if ``raw``) and its info, or None if none is."""
+    with sub.handle:
+        return sub.handle.take_message(sub.msg_type, raw)
+
+
+class SubscriptionPoller:
+    """Wait on a few subscriptions alone and hand their messages to the subscriptions' own callbacks (see
+    :func:`wait_for_messages`). The executor still serves everything else whenever the node spins it."""
 
     def __init__(self, node: Node, subscriptions: Sequence[Any]) -> None:
         self._subs = list(subscriptions)
         self._context = node.context
 
-    @staticmethod
-    def _take(sub: Any) -> bool:
-        with sub.handle:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        if taken is None:
-            return False
-        sub.callback(taken[0])
-        return True
-
     def poll(self, timeout_s: float) -> bool:
-        """Wait up to ``timeout_s`` until a subscription has a message, and deliver one from each that has.
-
-        Returns True if any message was delivered. Only ready subscriptions are asked, so no take comes back
-        empty (an empty take costs as much as a full one). As in rclpy's executor, every handle is held for
-        the wait, so a shutdown (Ctrl-C) cannot free one under it.
-        """
-        from rclpy.impl.implementation_singleton import rclpy_implementation
-
+        """Wait up to ``timeout_s`` (0.1 s at most, for Ctrl-C) for a message; deliver one from each subscription
+        that has one. True if any was delivered. Only ready subscriptions are asked, so no take comes back empty
+        (an empty take costs as much as a full one)."""
         check_stop()
-        with ExitStack() as held:
-            for sub in self._subs:
-                held.enter_context(sub.handle)
-            held.enter_context(self._context.handle)
-            ws = rclpy_implementation.WaitSet(len(self._subs), 0, 0, 0, 0, 0, self._context.handle)
-            ws.clear_entities()
-            for sub in self._subs:
-                ws.add_subscription(sub.handle)
-            ws.wait(max(0, int(min(timeout_s, 0.1) * 1e9)))
-            if not self._context.ok():
-                raise ExternalShutdownException()
-            ready = ws.get_ready_entities("subscription")
+        ready = wait_for_messages(self._subs, self._context, min(timeout_s, 0.1))
+        if not self._context.ok():
+            raise ExternalShutdownException()
         delivered = False
-        for sub in self._subs:
-            if sub.handle.pointer in ready:
-                delivered |= self._take(sub)
+        for sub in ready:
+            if (taken := take_message(sub)) is not None:
+                sub.callback(taken[0])
+                delivered = True
         return delivered
 
 
@@ -310,6 +322,33 @@ def serve_ready(executor: SingleThreadedExecutor, limit: int = 10) -> int:
         if handler.exception() is not None:
             raise handler.exception()
     return limit
+
+
+def spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], timeout_s: float) -> bool:
+    """Serve callbacks until ``done()`` or ``timeout_s`` of wall time pass (Ctrl-C checked); True if done."""
+    deadline = time.monotonic() + max(0.0, timeout_s)
+    while not done():
+        check_stop()
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return False
+        executor.spin_once(timeout_sec=min(remaining, 0.1))
+    return True
+
+
+def flush_publishers(node: Node, timeout_s: float = 2.0) -> None:
+    """Before the process ends, wait until every reliable subscriber has acknowledged what was sent: an exit right
+    after the last publish can otherwise lose the tail (the last /hopper/bound, the episode's end) for a reader
+    that handles the writer's disappearance first."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout_s
+    for publisher in node.publishers:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        with contextlib.suppress(Exception):  # best effort: a reader that went away acknowledges nothing
+            publisher.wait_for_all_acked(Duration(seconds=remaining))
 
 
 def spin_with_poller(node: Node, executor: SingleThreadedExecutor, poller: SubscriptionPoller,

@@ -24,29 +24,26 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
 from hopper_core.learning.online import (
-    ALGORITHMS,
     EpisodeStats,
-    LearnerConfig,
     LearnerDivergedError,
     OnlineLearner,
     learning_paths_problem,
+    move_aside,
     q_digest,
 )
-from hopper_core.learning.qfunction import KERNEL_NORMS, UPDATE_RULES, QFileError, RBFQFunction
+from hopper_core.learning.qfunction import QFileError, RBFQFunction
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     FatalNodeError,
-    ParamSpec,
     RateLimitedLog,
     SubscriptionPoller,
     declare_parameters,
@@ -54,85 +51,14 @@ from hopper_ros.node_tools import (
     run_node,
     spin_with_poller,
 )
-
-D = LearnerConfig()
-PARAMS = [
-    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, or online learning",
-              choices=("fixed", "random", "learning")),
-    ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
-    ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
-    ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
-    ParamSpec("seed", 0, "random policy: seed (episode e draws from (seed, e)); learning: seed of the learner's "
-              "generator (warm-up noise, exploration, ties, K-means)", 0, 2**31 - 1),
-    ParamSpec("algorithm", D.algorithm, "learning: sarsa (on-policy) or q_learning (off-policy)",
-              choices=ALGORITHMS),
-    ParamSpec("epsilon", D.epsilon, "learning: exploration rate of the first learning episode", 0.0, 1.0),
-    ParamSpec("epsilon_decay", D.epsilon_decay, "learning: epsilon is multiplied by this every episode", 0.0, 1.0),
-    ParamSpec("epsilon_min", D.epsilon_min, "learning: floor of epsilon", 0.0, 1.0),
-    ParamSpec("alpha", D.alpha, "learning: step size; each Q_i moves alpha * k_i of its gap", 0.0, 1000.0),
-    ParamSpec("step_cap", D.step_cap, "learning: largest effective step alpha * max k_i (alpha |k|^2 for "
-              "semi_gradient); 0 = no cap", 0.0, 10.0),
-    ParamSpec("gamma", D.gamma, "learning: discount per decision (or per 10 ms step with per_step_discount)",
-              0.0, 1.0),
-    ParamSpec("per_step_discount", D.per_step_discount, "learning: discount gamma^steps instead of gamma per bound"),
-    ParamSpec("rule", D.rule, "learning: update rule", choices=UPDATE_RULES),
-    ParamSpec("kernel_norm", D.kernel_norm, "learning, fit after warm-up: kernel scaling", choices=KERNEL_NORMS,
-              read_only=True),
-    ParamSpec("n_kernels", D.n_kernels, "learning, fit after warm-up: number of RBF kernels", 1, 100_000,
-              read_only=True),
-    ParamSpec("sigma2", D.sigma2, "learning, fit after warm-up: kernel variance (standardised units)", 1e-6, 1e6,
-              read_only=True),
-    ParamSpec("warmup_bounds", D.warmup_bounds, "learning from scratch: random bounds before the fit "
-              "(>= n_kernels)", 1, 1_000_000_000, read_only=True),
-    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz), resumed at start if it "
-              "exists; empty = no checkpoints", read_only=True),
-    ParamSpec("checkpoint_every_bounds", 500, "learning: write the checkpoint every this many decisions "
-              "(0 = only when the node stops)", 0, 1_000_000_000),
-    ParamSpec("initial_q_file", "", "learning: start from this Q-function file (.npz) when there is no "
-              "checkpoint; empty = warm up from scratch", read_only=True),
-]
-
-LIVE_LEARNING = ("algorithm", "epsilon", "epsilon_decay", "epsilon_min", "alpha", "step_cap", "gamma",
-                 "per_step_discount", "rule")
-"""Learning parameters a running learner takes on at once (the others shape the Q-function, read at start)."""
-POLICY_PARAMS = {"fixed": frozenset({"policy", "k_foot", "kp_att", "kd_att"}), "random": frozenset({"policy", "seed"}),
-                 "learning": frozenset({"policy", *LIVE_LEARNING})}
-"""Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
-generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""
-
-
-def learner_config(v: dict[str, Any]) -> LearnerConfig:
-    """The learner's configuration from the node's parameter values (raises ValueError if inconsistent)."""
-    return LearnerConfig(algorithm=v["algorithm"], alpha=v["alpha"], step_cap=v["step_cap"], gamma=v["gamma"],
-                         per_step_discount=v["per_step_discount"], rule=v["rule"], kernel_norm=v["kernel_norm"],
-                         n_kernels=v["n_kernels"], sigma2=v["sigma2"], epsilon=v["epsilon"],
-                         epsilon_decay=v["epsilon_decay"], epsilon_min=v["epsilon_min"],
-                         warmup_bounds=v["warmup_bounds"], seed=v["seed"])
-
-
-def _check(v: dict[str, Any]) -> str | None:
-    try:
-        learner_config(v)
-    except ValueError as exc:
-        return f"{hi.SCHEDULER_NODE}: {exc}"
-    return None
-
-
-def move_aside(path: Path) -> Path:
-    """Rename an unusable file to ``<path>.corrupt-<local time>`` (never over an existing file)."""
-    stem = f"{path}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}"
-    aside, n = Path(stem), 1
-    while aside.exists():
-        aside, n = Path(f"{stem}-{n}"), n + 1
-    path.rename(aside)
-    return aside
+from q_scheduler import parameters as p
 
 
 class SchedulerNode(Node):
     def __init__(self) -> None:
         super().__init__(hi.SCHEDULER_NODE)
         prefer_sim_time(self)
-        self.values = declare_parameters(self, PARAMS, _check)
+        self.values = declare_parameters(self, p.PARAMS, p.check)
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
         self._episode: int | None = None
@@ -158,7 +84,7 @@ class SchedulerNode(Node):
             if self.learner is None:
                 self.learner = self._make_learner()
             else:  # a running learner keeps its Q_i and counters; only the live settings change
-                live = {name: v[name] for name in LIVE_LEARNING}
+                live = {name: v[name] for name in p.LIVE_LEARNING}
                 self.learner.config = dataclasses.replace(self.learner.config, **live)
                 if self.policy is not self.learner and self._episode is not None:
                     # back from another policy, whose bounds the learner did not see: the rest of this episode
@@ -173,7 +99,7 @@ class SchedulerNode(Node):
             self.policy = FixedGainsPolicy(Gains(v["k_foot"], v["kp_att"], v["kd_att"]))
 
     def _on_parameters_set(self, params: list[Parameter]) -> None:
-        if not {p.name for p in params} & POLICY_PARAMS[self.values["policy"]]:
+        if not {q.name for q in params} & p.POLICY_PARAMS[self.values["policy"]]:
             return
         previous = self.policy
         try:
@@ -188,7 +114,7 @@ class SchedulerNode(Node):
 
     def _make_learner(self) -> OnlineLearner:
         """Resume the checkpoint, else start from initial_q_file, else warm up (see the module docstring)."""
-        config, logger = learner_config(self.values), self.get_logger()
+        config, logger = p.learner_config(self.values), self.get_logger()
         # checked when learning starts (at start, or when policy switches to learning): a typo fails in one line
         if problem := learning_paths_problem(self.values["checkpoint_path"], self.values["initial_q_file"]):
             raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")

@@ -21,15 +21,14 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.control.controller import ControllerParams, RaibertController
-from hopper_core.control.gains import GAIN_NAMES, GAIN_RANGES, HAND_TUNED, Gains
+from hopper_core.control.controller import RaibertController
+from hopper_core.control.gains import GAIN_NAMES, Gains
 from hopper_core.control.schedule import GainSchedule
-from hopper_core.robot.model import JOINT_NAMES
 from hopper_core.robot.phase import LIFTOFF
 from hopper_core.robot.types import Observation
+from hopper_core.task.lockstep import GainsWait, StatePairs
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
-    ParamSpec,
     RateLimitedLog,
     SubscriptionPoller,
     declare_parameters,
@@ -37,38 +36,21 @@ from hopper_ros.node_tools import (
     run_node,
     spin_with_poller,
 )
-
-PARAMS = [
-    ParamSpec("k_foot", HAND_TUNED.k_foot, "foot placement gain, s (m of foot offset per m/s of speed error)",
-              *GAIN_RANGES["k_foot"]),
-    ParamSpec("kp_att", HAND_TUNED.kp_att, "stance attitude gain, 1/s (hip rad/s per rad of tilt)",
-              *GAIN_RANGES["kp_att"]),
-    ParamSpec("kd_att", HAND_TUNED.kd_att, "stance attitude rate gain (hip rad/s per rad/s of body rate)",
-              *GAIN_RANGES["kd_att"]),
-    ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
-    ParamSpec("desired_velocity_x", 0.0, "speed command along odom x, m/s", -2.0, 2.0),
-    ParamSpec("desired_velocity_y", 0.0, "speed command along odom y, m/s", -2.0, 2.0),
-    ParamSpec("target_apex_height", 0.75, "body height at the top of flight, m", 0.65, 1.0),
-    ParamSpec("kp_flight", 20.0, "flight hip servo, 1/s (hip rad/s per rad of angle error)", 1.0, 100.0),
-    ParamSpec("wait_for_gains", True, "at a bound start, wait for the scheduler's tagged gains (lockstep)"),
-    ParamSpec("gains_timeout_s", 0.5, "wall time to wait for a scheduler's gains before keeping the current",
-              0.0, 60.0),
-]
+from raibert_controller import parameters as p
 
 
 class ControllerNode(Node):
     def __init__(self, **node_options: Any) -> None:
         super().__init__(hi.CONTROLLER_NODE, **node_options)  # options (e.g. a context) as for any rclpy Node
         prefer_sim_time(self)
-        self.values = declare_parameters(self, PARAMS, lambda values: hi.joints_problem(values["joints"]))
+        self.values = declare_parameters(self, p.PARAMS, p.check)
         self.add_post_set_parameters_callback(self._on_params_set)
-        self.controller = RaibertController(self._controller_params(), self._param_gains())
+        self.controller = RaibertController(p.controller_params(self.values), p.gains(self.values))
         self.schedule = GainSchedule(self.controller.gains)
         self.log = RateLimitedLog(self.get_logger())
-        self._joints: dict[int, JointState] = {}
-        self._odom: dict[int, Odometry] = {}
+        self.pairs: StatePairs[JointState, Odometry] = StatePairs()
+        self.gains_wait: GainsWait[Observation] = GainsWait()  # a bound's first tick, held for its gains
         self._last_ns: int | None = None
-        self._waiting: tuple[int, Observation, float] | None = None  # (stamp, observation, wall deadline)
         self._last_answer: Float64MultiArray | None = None
         self.commands = self.create_publisher(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, hi.STATE_QOS,
                                               event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
@@ -80,22 +62,12 @@ class ControllerNode(Node):
         self.get_logger().info(f"ready; gains {self.controller.gains}; waiting for /joint_states")
 
     # --- parameters ---
-    def _controller_params(self) -> ControllerParams:
-        v = self.values
-        return ControllerParams(
-            desired_velocity=(v["desired_velocity_x"], v["desired_velocity_y"]),
-            target_apex_height=v["target_apex_height"], kp_flight=v["kp_flight"],
-        )
-
-    def _param_gains(self) -> Gains:
-        return Gains(*(float(self.values[n]) for n in GAIN_NAMES))
-
     def _on_params_set(self, params: list[Parameter]) -> None:
-        names = {p.name for p in params}
+        names = {q.name for q in params}
         if names & set(GAIN_NAMES):
-            self.controller.set_gains(self._param_gains())
-        if names - set(GAIN_NAMES) - {"wait_for_gains", "gains_timeout_s", "use_sim_time"}:
-            self.controller.params = self._controller_params()  # read afresh at every tick
+            self.controller.set_gains(p.gains(self.values))
+        if names - set(GAIN_NAMES) - p.WAITS:
+            self.controller.params = p.controller_params(self.values)  # read afresh at every tick
 
     def _apply_gains(self, gains: Gains) -> None:
         """Make ``gains`` the live parameters, all three or none (validated like any parameter set): one
@@ -119,29 +91,26 @@ class ControllerNode(Node):
         self._check_wait()
 
     def _on_joints(self, msg: JointState) -> None:
-        self._joints[hi.ns_of(msg.header.stamp)] = msg
+        self.pairs.add_joints(hi.ns_of(msg.header.stamp), msg)
         self._pair()
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._odom[hi.ns_of(msg.header.stamp)] = msg
+        self.pairs.add_odom(hi.ns_of(msg.header.stamp), msg)
         self._pair()
 
     def _pair(self) -> None:
-        if self._waiting is not None:
+        """Answer every complete state in stamp order, until a tick is held for its bound's gains."""
+        if self.gains_wait.held is not None:
             return
-        for ns in sorted(set(self._joints) & set(self._odom)):
-            joints, odom = self._joints.pop(ns), self._odom.pop(ns)
+        for ns, joints, odom in self.pairs.ready():
             try:
                 obs = hi.msgs_to_observation(joints, odom)
             except ValueError as exc:
                 self.log.warn("bad state", f"ignored a state at {ns} ns: {exc}")
                 continue
             self._start_tick(ns, obs)
-            if self._waiting is not None:
+            if self.gains_wait.held is not None:
                 break
-        for store in (self._joints, self._odom):  # bound the halves of pairs still waiting for their twin
-            while len(store) > 50:
-                del store[next(iter(store))]
 
     def _start_tick(self, ns: int, obs: Observation) -> None:
         if self._last_ns is None or ns < self._last_ns:  # first state, or a new episode (time went back)
@@ -154,21 +123,20 @@ class ControllerNode(Node):
         # wait_for_gains means "a scheduler answers every decision": wait even if its publisher is not
         # discovered yet (at the start it may not be), up to gains_timeout_s
         if bound_start and self.values["wait_for_gains"] and not self.schedule.has_gains_for(ns):
-            self._waiting = (ns, obs, time.monotonic() + self.values["gains_timeout_s"])
+            self.gains_wait.hold(ns, obs, time.monotonic(), self.values["gains_timeout_s"])
             return
         self._finish_tick(ns, obs, bound_start)
 
     def _check_wait(self) -> None:
-        if self._waiting is None:
+        """Answer the held tick once its gains are in or its wait has timed out, then the states behind it."""
+        if (released := self.gains_wait.release(time.monotonic(), self.schedule.has_gains_for)) is None:
             return
-        ns, obs, deadline = self._waiting
-        if self.schedule.has_gains_for(ns) or time.monotonic() >= deadline:
-            if not self.schedule.has_gains_for(ns):
-                self.log.warn("gains timeout", f"no gains for the bound at {ns * 1e-9:.3f} s; "
-                                               f"keeping {self.controller.gains}")
-            self._waiting = None
-            self._finish_tick(ns, obs, bound_start=True)
-            self._pair()
+        ns, obs, arrived = released
+        if not arrived:
+            self.log.warn("gains timeout", f"no gains for the bound at {ns * 1e-9:.3f} s; "
+                                           f"keeping {self.controller.gains}")
+        self._finish_tick(ns, obs, bound_start=True)
+        self._pair()
 
     def _finish_tick(self, ns: int, obs: Observation, bound_start: bool) -> None:
         if bound_start:

@@ -10,7 +10,13 @@ what was in force in every bound.
 
 from __future__ import annotations
 
+from typing import Literal
+
 from hopper_core.control.gains import Gains
+
+Applies = Literal["next bound", "tagged", "now"]
+"""When offered gains apply: from the next bound (untagged), at their tagged bound start, or at once (a tag
+already in the past)."""
 
 UNTAGGED = -1
 """Tag of gains that apply from the next bound."""
@@ -23,7 +29,7 @@ class GainSchedule:
         self._next: Gains | None = None
         self.now_ns = 0
 
-    def offer(self, gains: Gains, tag_ns: int = UNTAGGED) -> str:
+    def offer(self, gains: Gains, tag_ns: int = UNTAGGED) -> Applies:
         """Take gains from a message; returns when they apply: "next bound", "tagged" or "now"."""
         if tag_ns == UNTAGGED:
             self._next = gains

@@ -14,9 +14,8 @@ Two batch learners:
   current Q and refits every Q_i at once by ridge regression. It has no step size to tune and does not
   depend on the order of the data.
 
-Measured on small data (6 episodes, 10 kernels): the report's rule with unscaled kernels diverges (the
-bootstrap grows by gamma * sum_i k_i > 1, see :mod:`hopper_core.learning.qfunction`); with the report's constant it
-is stable but Q is almost myopic.
+With unscaled kernels the report's rule diverges (the bootstrap grows by gamma * sum_i k_i > 1, see
+:mod:`hopper_core.learning.qfunction`); docs/learning.md has the measurements.
 """
 
 from __future__ import annotations
@@ -26,7 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopper_core.learning.qfunction import RBFQFunction, apply_rule, report_constant, semi_mdp_discount
+from hopper_core.learning.qfunction import (
+    Algorithm,
+    RBFQFunction,
+    UpdateRule,
+    apply_rule,
+    report_constant,
+    semi_mdp_discount,
+)
 from hopper_core.task.episode import EpisodeResult
 
 
@@ -100,7 +106,7 @@ def max_next_values(q: RBFQFunction, next_states: np.ndarray) -> np.ndarray:
 
 
 def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_step_discount: bool = False,
-                    algorithm: str = "q_learning", next_kernels: NextStateKernels | None = None) -> np.ndarray:
+                    algorithm: Algorithm = "q_learning", next_kernels: NextStateKernels | None = None) -> np.ndarray:
     """r + discount * (max_a' Q(s', a') for Q-learning, or Q(s', a'_taken) for SARSA); r alone if terminal.
 
     ``next_kernels`` (from :meth:`NextStateKernels.of` on ``data.next_states``) saves recomputing them when
@@ -116,15 +122,16 @@ def bellman_targets(q: RBFQFunction, data: Transitions, gamma: float = 0.9, per_
     return data.rewards + np.where(data.terminal, 0.0, discounts(data, gamma, per_step_discount) * nxt)
 
 
-def bellman_error(q: RBFQFunction, data: Transitions, gamma: float = 0.9, algorithm: str = "q_learning") -> float:
+def bellman_error(q: RBFQFunction, data: Transitions, gamma: float = 0.9, algorithm: Algorithm = "q_learning") -> float:
     """Mean squared TD error over the batch."""
     values = q.pair_features(data.states, data.actions) @ q.weights
     return float(np.mean((bellman_targets(q, data, gamma, algorithm=algorithm) - values) ** 2))
 
 
 # --- the report's method ---
-def batch_pass(q: RBFQFunction, data: Transitions, alpha: float, gamma: float = 0.9, rule: str = "kernel_weighted",
-               algorithm: str = "q_learning", per_step_discount: bool = False) -> float:
+def batch_pass(q: RBFQFunction, data: Transitions, alpha: float, gamma: float = 0.9,
+               rule: UpdateRule = "kernel_weighted", algorithm: Algorithm = "q_learning",
+               per_step_discount: bool = False) -> float:
     """One pass over the batch in order, one update per transition, targets from the current Q.
 
     Updates ``q.weights`` in place; returns the mean absolute TD error seen during the pass.
@@ -169,7 +176,7 @@ FITS = ("average", "ridge")
 
 
 def fitted_q_iteration(q: RBFQFunction, data: Transitions, iterations: int = 30, gamma: float = 0.9,
-                       fit: str = "average", ridge: float = 1e-3, algorithm: str = "q_learning",
+                       fit: str = "average", ridge: float = 1e-3, algorithm: Algorithm = "q_learning",
                        per_step_discount: bool = False) -> list[float]:
     """Repeat: all targets from the current Q, then every Q_i at once. Returns the largest change of a Q_i
     at each iteration; ``q.weights`` ends at the last fit.

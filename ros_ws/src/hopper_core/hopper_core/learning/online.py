@@ -29,29 +29,9 @@ in the same order, so an in-process run and the graph learn the same thing.
 Defaults: SARSA, ``kernel_norm = "partition"``, the report's kernel-weighted rule, alpha = 10, step cap 1.
 With partition kernels (sum_i k_i = 1) Q(s, a) is a weighted average of the Q_i and each Q_i moves alpha k_i of
 its gap to the target: while every alpha k_i <= 1 that is a contraction (an averager) that bootstraps with the
-full gamma. k_i is about 1/N here (sigma^2 = 25 in 9 standardised dimensions: every kernel is wide; the largest
-k_i seen on warm-up data was 0.022), so alpha <= 1 barely moves Q; alpha = 10 gives per-kernel steps <= 0.22, and
-:func:`capped_alpha` keeps every step <= 1 whatever the data. Measured in-process, training conditions 0-199
-in order, seed 0, N = 200, warm-up 300 bounds (37 episodes); hand-tuned gains on the same episodes 150-199:
-462.4 (8% falls), on the test set ATR 467.2 (2 falls in 30):
-
-    kernel_norm, rule, alpha       max|Q_i|  mean|TD| first -> last 20 ep.  return 150-199 (falls)  greedy test ATR
-    partition, report's, 0.1-1     50-280    47-41 -> 45-35 (Q far below its level: greedy locks on one gain vector)
-                                                                           431.4 (16%) for all three
-    partition, report's, 5         501       30.5 -> 38.9                  457.1 (10%)              467.6 (2 falls)
-    partition, report's, 10        522       29.2 -> 26.1                  450.9 (10%)              467.8 (2 falls)
-    partition, report's, 20        528       32.2 -> 35.7                  448.1 (12%)              469.0 (2 falls)
-    partition, report's, 40        532       27.2 -> 37.8 (cap hit 5/1707) 443.6 (14%)              422.6 (6 falls)
-    report constant, report's, 0.5 2.1       48.8 -> 49.9 (Q stays ~0: myopic, policy = the most visited gains)
-                                                                           462.4 (8%)               467.2 (2 falls)
-    none, semi-gradient, 0.005     8.1       34.9 -> 31.2 (alpha |k|^2 ~ 0.6)  462.4 (8%)           467.3 (2 falls)
-    none, report's, 0.5            NaN: diverged (gamma sum_i k_i ~ 140) during the warm-up replay
-    partition, Q-learning, 10      518       29.2 -> 32.8                  445.2 (12%)              461.5 (2 falls)
-    partition, gamma^tau 0.998, 10 507       22.6 -> 30.7                  447.4 (12%)              418.1 (5 falls)
-
-Mean |TD| moves mostly with the number of falls in an episode block (a fall's terminal target is ~400 below Q).
-In short: the partition rule is stable for every alpha tried, and alpha 5-20 is where Q reaches its level and
-the greedy policy matches the hand-tuned gains; 200 episodes do not beat them (falls are set by the start).
+full gamma. k_i is about 1/N with the report's wide kernels, so alpha <= 1 barely moves Q; :func:`capped_alpha`
+keeps every step <= 1 whatever the data. docs/learning.md has the measured comparison of the settings and the
+command that makes it (``tools/online_settings.py``).
 
 Nothing here imports ROS. The learner is sequential state: run its episodes one after another
 (``run_episode``, or ``evaluation.run_episodes`` with ``workers=1``), never in worker processes.
@@ -63,8 +43,10 @@ import hashlib
 import json
 import math
 import os
+import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 
@@ -73,15 +55,18 @@ from hopper_core.control.policy import BoundRecord, GainsPolicy
 from hopper_core.learning.qfunction import (
     KERNEL_NORMS,
     UPDATE_RULES,
+    Algorithm,
+    KernelNorm,
     QFileError,
     RBFQFunction,
+    UpdateRule,
     apply_rule,
     q_learning_target,
     sarsa_target,
     semi_mdp_discount,
 )
 
-ALGORITHMS = ("sarsa", "q_learning")
+ALGORITHMS: tuple[Algorithm, ...] = get_args(Algorithm)
 SETTINGS_PREFIX = "online_"
 
 
@@ -129,7 +114,7 @@ class Transition:
     terminal: bool
 
 
-def td_target(q: RBFQFunction, t: Transition, algorithm: str = "sarsa", gamma: float = 0.9,
+def td_target(q: RBFQFunction, t: Transition, algorithm: Algorithm = "sarsa", gamma: float = 0.9,
               per_step_discount: bool = False) -> float:
     """The bootstrapped target of one transition under the current Q (see the module docstring)."""
     discount = semi_mdp_discount(gamma, t.steps, per_step_discount)
@@ -142,21 +127,21 @@ def td_target(q: RBFQFunction, t: Transition, algorithm: str = "sarsa", gamma: f
     raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
 
 
-def effective_step(k: np.ndarray, rule: str = "kernel_weighted") -> float:
+def effective_step(k: np.ndarray, rule: UpdateRule = "kernel_weighted") -> float:
     """How far one update moves per unit of alpha: max_i k_i for the report's rule (each Q_i moves a fraction
     alpha k_i of its gap), |k|^2 for the semi-gradient rule (Q(s, a) moves a fraction alpha |k|^2)."""
     return float(np.max(k)) if rule == "kernel_weighted" else float(k @ k)
 
 
-def capped_alpha(alpha: float, k: np.ndarray, rule: str = "kernel_weighted", step_cap: float = 1.0) -> float:
+def capped_alpha(alpha: float, k: np.ndarray, rule: UpdateRule = "kernel_weighted", step_cap: float = 1.0) -> float:
     """min(alpha, step_cap / effective step): with step_cap <= 1 no update overshoots its target, so the
     report's rule stays an averager (a contraction) and the semi-gradient rule stays stable, for any alpha."""
     step = effective_step(k, rule)
     return alpha if step_cap <= 0 or alpha * step <= step_cap else step_cap / step
 
 
-def td_update(q: RBFQFunction, t: Transition, alpha: float = 10.0, rule: str = "kernel_weighted",
-              algorithm: str = "sarsa", gamma: float = 0.9, per_step_discount: bool = False,
+def td_update(q: RBFQFunction, t: Transition, alpha: float = 10.0, rule: UpdateRule = "kernel_weighted",
+              algorithm: Algorithm = "sarsa", gamma: float = 0.9, per_step_discount: bool = False,
               step_cap: float = 1.0) -> tuple[float, bool]:
     """One online step of Q at (s, a) toward its target, with the step capped (:func:`capped_alpha`).
 
@@ -214,17 +199,27 @@ def _paths_problem(checkpoint_path: str, initial_q_file: str) -> str | None:
     return None
 
 
+def move_aside(path: Path) -> Path:
+    """Rename an unusable file to ``<path>.corrupt-<local time>`` (never over an existing file)."""
+    stem = f"{path}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}"
+    aside, n = Path(stem), 1
+    while aside.exists():
+        aside, n = Path(f"{stem}-{n}"), n + 1
+    path.rename(aside)
+    return aside
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """Every hyperparameter of the online learner, with the defaults chosen for it (module docstring)."""
 
-    algorithm: str = "sarsa"  # sarsa (on-policy, the report's advice for online use) | q_learning
+    algorithm: Algorithm = "sarsa"  # sarsa (on-policy, the report's advice for online use) | q_learning
     alpha: float = 10.0  # step size; each Q_i moves alpha * k_i of its gap (k_i ~ 1/N with partition kernels)
     step_cap: float = 1.0  # largest effective step alpha * max_i k_i (or alpha |k|^2); <= 0: no cap
     gamma: float = 0.9  # the report's discount
     per_step_discount: bool = False  # False: gamma per decision (the report); True: gamma^tau over tau steps
-    rule: str = "kernel_weighted"  # the report's rule; or semi_gradient
-    kernel_norm: str = "partition"  # kernel scaling of a Q-function fitted here (a given Q keeps its own)
+    rule: UpdateRule = "kernel_weighted"  # the report's rule; or semi_gradient
+    kernel_norm: KernelNorm = "partition"  # kernel scaling of a Q-function fitted here (a given Q keeps its own)
     n_kernels: int = 200  # the report's N, for a fit after warm-up
     sigma2: float = 25.0  # the report's kernel variance (standardised units), for a fit after warm-up
     epsilon: float = 0.2  # exploration rate of the first learning episode

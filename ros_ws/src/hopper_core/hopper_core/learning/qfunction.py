@@ -8,12 +8,10 @@ Defaults are the report's: N = 200 kernels, sigma^2 = 25, and its normalising co
 1 / sqrt((2 pi)^9 sigma^2) in front of every kernel (``kernel_norm="report"``). Two other scalings:
 ``"none"`` (the bare Gaussian, k_i in (0, 1]) and ``"partition"`` (each k_i divided by sum_j k_j, a normalised
 RBF network: Q(s, a) is then a weighted average of the Q_i). Why it matters: the bootstrap of a Q-learning
-target grows by gamma * sum_i k_i. With sigma^2 = 25 in 9 standardised dimensions every kernel is wide
-(on the 8,542 training transitions of seed 0, sum_i k_i over N = 200 has a median of 129), so with
-``"none"`` the report's rule diverges; with ``"report"`` sum_i k_i is about 0.0066, which keeps the report's
-rule stable but makes Q almost myopic (the bootstrap is 0.6% of the target); ``"partition"`` makes
-sum_i k_i = 1 exactly, so the report's rule is a contraction (an "averager", Gordon 1995) that still
-bootstraps with the full gamma.
+target grows by gamma * sum_i k_i. With sigma^2 = 25 in 9 standardised dimensions every kernel is wide, so
+sum_i k_i is far above 1 with ``"none"`` (the report's rule diverges) and far below 1 with ``"report"`` (stable,
+but Q is almost myopic); ``"partition"`` makes sum_i k_i = 1 exactly, so the report's rule is a contraction (an
+"averager", Gordon 1995) that still bootstraps with the full gamma. docs/learning.md has the measured sums.
 
 Two update rules, both with a per-kernel step ``alpha * k_i``:
 
@@ -37,6 +35,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -46,8 +45,11 @@ from hopper_core.control.policy import GainsPolicy
 STATE_DIM = 6
 ACTION_DIM = 3
 FORMAT_VERSION = 2
-UPDATE_RULES = ("kernel_weighted", "semi_gradient")
-KERNEL_NORMS = ("report", "none", "partition")
+UpdateRule = Literal["kernel_weighted", "semi_gradient"]
+KernelNorm = Literal["report", "none", "partition"]
+Algorithm = Literal["sarsa", "q_learning"]
+UPDATE_RULES: tuple[UpdateRule, ...] = get_args(UpdateRule)
+KERNEL_NORMS: tuple[KernelNorm, ...] = get_args(KernelNorm)
 
 
 class QFileError(ValueError):
@@ -90,7 +92,7 @@ def report_constant(dim: int, sigma2: float) -> float:
     return 1.0 / math.sqrt((2 * math.pi) ** dim * sigma2)
 
 
-def scale_kernels(k: np.ndarray, dim: int, sigma2: float, kernel_norm: str = "report") -> np.ndarray:
+def scale_kernels(k: np.ndarray, dim: int, sigma2: float, kernel_norm: KernelNorm = "report") -> np.ndarray:
     """Apply a kernel scaling (see the module docstring) to raw Gaussian kernels (M, N)."""
     if kernel_norm == "report":
         return k * report_constant(dim, sigma2)
@@ -101,7 +103,7 @@ def scale_kernels(k: np.ndarray, dim: int, sigma2: float, kernel_norm: str = "re
     raise ValueError(f"kernel_norm must be one of {KERNEL_NORMS}, got {kernel_norm!r}")
 
 
-def kernel_features(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0, kernel_norm: str = "report"
+def kernel_features(x_std: np.ndarray, centres: np.ndarray, sigma2: float = 25.0, kernel_norm: KernelNorm = "report"
                     ) -> np.ndarray:
     """k_i(x) for every row of ``x_std`` (M, D) and every centre (N, D): an (M, N) array, no Python loop."""
     return scale_kernels(gaussian_kernels(x_std, centres, sigma2), centres.shape[1], sigma2, kernel_norm)
@@ -117,7 +119,7 @@ def semi_gradient_update(weights: np.ndarray, k: np.ndarray, target: float, alph
     return weights + alpha * k * (target - float(k @ weights))
 
 
-def apply_rule(rule: str, weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
+def apply_rule(rule: UpdateRule, weights: np.ndarray, k: np.ndarray, target: float, alpha: float) -> np.ndarray:
     """One update of either rule, by name."""
     if rule == "kernel_weighted":
         return kernel_weighted_update(weights, k, target, alpha)
@@ -161,7 +163,7 @@ class RBFQFunction:
     weights: np.ndarray  # (N,), the Q_i
     candidates: np.ndarray  # (C, 3), gains
     sigma2: float = 25.0
-    kernel_norm: str = "report"
+    kernel_norm: KernelNorm = "report"
     settings: dict[str, float | str] = field(default_factory=dict)
     _cache: tuple[np.ndarray, np.ndarray] | None = field(default=None, init=False, repr=False, compare=False)
 
@@ -173,7 +175,7 @@ class RBFQFunction:
 
     @classmethod
     def fit(cls, states: np.ndarray, actions: np.ndarray, n_kernels: int = 200, sigma2: float = 25.0,
-            seed: int = 0, kernel_norm: str = "report") -> RBFQFunction:
+            seed: int = 0, kernel_norm: KernelNorm = "report") -> RBFQFunction:
         """Scaler and centres from training (state, action) pairs; Q_i start at 0."""
         data = np.hstack([np.asarray(states, float), np.asarray(actions, float)])
         if data.shape[1] != STATE_DIM + ACTION_DIM:
@@ -234,7 +236,7 @@ class RBFQFunction:
         return int(np.argmax(self.values(state)))
 
     def update(self, state: np.ndarray, action: np.ndarray, target: float, alpha: float,
-               rule: str = "kernel_weighted") -> float:
+               rule: UpdateRule = "kernel_weighted") -> float:
         """One step toward ``target`` at (s, a); returns the TD error before the step."""
         k = self.features(state, action)[0]
         error = target - float(k @ self.weights)

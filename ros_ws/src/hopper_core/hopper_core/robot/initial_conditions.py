@@ -128,4 +128,29 @@ def test_set() -> list[InitialCondition]:
     return sample_initial_conditions(N_TEST, TEST_SEED, speed_sd=SET_SPEED_SD)
 
 
+CONDITION_SETS = ("test", "train", "random", "fixed")
+"""Where episodes start: the fixed test set (cycled), the training stream, seeded draws, or one fixed start."""
+
+
+class Starts:
+    """The start of episode-index ``i`` for each of :data:`CONDITION_SETS` (a runner keeps one: its training
+    stream then costs one draw per episode)."""
+
+    def __init__(self) -> None:
+        self._training = training_stream()
+        self._test = test_set()
+
+    def __call__(self, kind: str, index: int, seed: int = 0, fixed: InitialCondition | None = None
+                 ) -> InitialCondition:
+        if kind == "test":
+            return self._test[index % len(self._test)]
+        if kind == "train":
+            return self._training[index]
+        if kind == "random":  # start i draws from (seed, i): independent of the others
+            return sample_initial_conditions(1, [seed, index], speed_sd=SET_SPEED_SD)[0]
+        if kind == "fixed":
+            return fixed if fixed is not None else InitialCondition()
+        raise ValueError(f"conditions must be one of {CONDITION_SETS}, got {kind!r}")
+
+
 test_set.__test__ = False  # type: ignore[attr-defined]  # a data set, not a test, for pytest's collector

@@ -57,6 +57,17 @@ class Push:
         return math.hypot(self.x, self.y)
 
 
+def horizontal_push(time: float, vector: tuple[float, float, float], kind: PushKind = "velocity",
+                    duration: float = 0.05) -> Push:
+    """A push from a 3-vector as a person sends it (``geometry_msgs/Vector3``): horizontal only, so ``z`` must be
+    0; raises ValueError saying what is wrong."""
+    x, y, z = vector
+    if not all(math.isfinite(v) for v in vector) or z != 0.0:
+        raise ValueError(f"({x}, {y}, {z}) {PUSH_UNITS[kind]}: pushes are horizontal (z = 0) with finite x and y, "
+                         "along odom x and y")
+    return Push(time, x, y, kind, duration)
+
+
 def parse_pushes(text: str, kind: PushKind = "velocity", duration: float = 0.05) -> tuple[Push, ...]:
     """Pushes from ``"T,X,Y; T,X,Y"`` (s, then m/s or N s), e.g. ``"1.0,0.5,0; 2.5,0,-0.8"``; "" is none.
 

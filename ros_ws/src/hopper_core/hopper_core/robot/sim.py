@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import fields
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.robot.bullet import pybullet
+from hopper_core.robot.display import display_problem
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.model import JOINT_NAMES, render_urdf, shipped_urdf_path
 from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
@@ -76,9 +76,8 @@ class HopperSim:
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS, gui: bool = False) -> None:
         params.validate()
-        if gui and not os.environ.get("DISPLAY"):
-            # PyBullet's GUI kills the whole process when it cannot reach an X server; fail politely instead.
-            raise RuntimeError("the PyBullet GUI needs a display, and DISPLAY is not set (run without --gui)")
+        if gui and (problem := display_problem("the PyBullet GUI", "run without --gui")):
+            raise RuntimeError(problem)  # PyBullet would kill the whole process without a word
         self._params = params
         self._cid = pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT)
         if self._cid < 0:
