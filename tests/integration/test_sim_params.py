@@ -45,6 +45,17 @@ def reference(stiffness: float, **body: float) -> tuple[Signature, float]:
     return tuple(rows), sum(complete) / len(complete)
 
 
+def episode_kinds(bounds: list[hi.BoundMessage], default: Signature, worn: Signature) -> str:
+    """Each episode seen whole, in order: D if it did what the nominal robot does, W if what the worn one does,
+    X if neither (a change that cut through it)."""
+    per_episode: dict[int, list[hi.BoundMessage]] = {}
+    for b in bounds:
+        per_episode.setdefault(b.episode, []).append(b)
+    finished = [e for e in sorted(per_episode) if per_episode[e][-1].done and per_episode[e][0].bound == 0]
+    return "".join("D" if signature(per_episode[e]) == default else "W" if signature(per_episode[e]) == worn
+                   else "X" for e in finished)
+
+
 def test_spring_stiffness_set_on_the_running_sim_changes_the_hopping_and_survives_episode_resets():
     default, default_period = reference(DEFAULT_PARAMS.spring_stiffness)
     worn, worn_period = reference(1500.0)
@@ -91,12 +102,7 @@ def test_spring_stiffness_set_on_the_running_sim_changes_the_hopping_and_survive
     assert "wear: spring_stiffness 3000.0 -> 1500.0 N/m" in log
     assert log.count("wear: ") == 1  # the refused values were never applied
 
-    per_episode: dict[int, list[hi.BoundMessage]] = {}
-    for b in bounds:
-        per_episode.setdefault(b.episode, []).append(b)
-    finished = [e for e in sorted(per_episode) if per_episode[e][-1].done and per_episode[e][0].bound == 0]
-    kinds = "".join("D" if signature(per_episode[e]) == default else "W" if signature(per_episode[e]) == worn
-                    else "X" for e in finished)
+    kinds = episode_kinds(bounds, default, worn)
     # nominal episodes, at most one that the change cut through, then every episode with the softer spring:
     # the change is live at once and survives every episode reset, and the refused sets changed nothing
     assert re.fullmatch("D{2,}X?W{3,}", kinds), kinds
@@ -172,11 +178,6 @@ def test_a_body_change_set_on_the_running_sim_acts_from_the_next_episode_whole()
         observer.wait_for(lambda: sum(b.done for b in bounds) >= set_during + 3, 120, "two more episodes")
         log = "\n".join(graph.output)
     assert "wear: hip_limit 0.7853981633974483 -> 0.2 rad (a new body from the next episode" in log
-    per_episode: dict[int, list[hi.BoundMessage]] = {}
-    for b in bounds:
-        per_episode.setdefault(b.episode, []).append(b)
-    finished = [e for e in sorted(per_episode) if per_episode[e][-1].done and per_episode[e][0].bound == 0]
-    kinds = "".join("D" if signature(per_episode[e]) == default else "W" if signature(per_episode[e]) == worn
-                    else "X" for e in finished)
+    kinds = episode_kinds(bounds, default, worn)
     # the set lands in episode 2 or later (the sim runs on meanwhile): no episode is cut through by it
     assert re.fullmatch("D{3,}W{2,}", kinds), kinds

@@ -26,9 +26,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from hopper_core.control.gains import GAIN_NAMES, Gains
+from hopper_core.control.policy import BoundRecord, scheduler_state
 from hopper_core.control.schedule import UNTAGGED
 from hopper_core.robot.model import JOINT_NAMES
 from hopper_core.robot.types import JointCommand, Observation, ns_to_seconds
+from hopper_core.task.episode import Decision, Episode
 
 # --- names ---
 SIM_NODE = "hopper_sim"
@@ -289,6 +291,22 @@ class BoundMessage:
     gains: Gains
     fallen: bool
     done: bool
+
+    @classmethod
+    def at_decision(cls, episode: int, decision: Decision, closed: BoundRecord | None, in_force: Gains
+                    ) -> BoundMessage:
+        """The message of a decision: the bound starting now and what the bound before it (if any) earned."""
+        return cls(episode=episode, bound=decision.bound, time_ns=decision.time_ns, state=decision.state,
+                   reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
+                   gains=closed.gains if closed else in_force, fallen=False, done=False)
+
+    @classmethod
+    def at_end(cls, episode: int, run: Episode) -> BoundMessage:
+        """The message of an episode's end: its last bound, cut off or fallen, and the final state."""
+        final = run.final
+        return cls(episode=episode, bound=len(run.tracker.records), time_ns=run.sim.time_ns,
+                   state=scheduler_state(run.sim.observe()), reward=final.reward, steps=final.steps,
+                   gains=final.gains, fallen=run.fallen, done=True)
 
     def to_msg(self) -> Float64MultiArray:
         values = [self.episode, self.bound, self.time_ns, *self.state, self.reward, self.steps,

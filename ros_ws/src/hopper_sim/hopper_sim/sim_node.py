@@ -27,7 +27,6 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from hopper_core.control.gains import HAND_TUNED
-from hopper_core.control.policy import scheduler_state
 from hopper_core.control.schedule import GainSchedule
 from hopper_core.robot.initial_conditions import Starts
 from hopper_core.robot.pushes import PUSH_UNITS, PushKind, format_pushes, horizontal_push
@@ -200,7 +199,10 @@ class SimNode(Node):
             self.schedule.advance(tick.time_ns)
             if tick.decision is not None:
                 self._decide(executor, run, tick, episode)
-            self._publish_state(tick)
+            joints, odom = hi.observation_to_msgs(tick.observation, tick.time_ns)
+            self.joints_pub.publish(joints)
+            self.odom_pub.publish(odom)
+            self.clock_pub.publish(hi.clock_msg(tick.time_ns))  # last: the controller needs the state, not the clock
             run.apply(self._await_command(executor, tick, tick_start, period))
             self.counts["ticks"] += 1
             if self.wait.mode == "realtime":
@@ -213,11 +215,7 @@ class SimNode(Node):
                 self.wait.not_silent_until(tick_start)
             if self._reset_requested:
                 run.stop()
-        final = run.final
-        self.bound_pub.publish(hi.BoundMessage(
-            episode=episode, bound=len(run.tracker.records), time_ns=run.sim.time_ns,
-            state=scheduler_state(run.sim.observe()), reward=final.reward, steps=final.steps, gains=final.gains,
-            fallen=run.fallen, done=True).to_msg())
+        self.bound_pub.publish(hi.BoundMessage.at_end(episode, run).to_msg())
         self.counts["episodes"] += 1
         self.counts["falls"] += int(run.fallen)
         self.counts["pushes"] += len(run.pushes.applied)
@@ -228,10 +226,7 @@ class SimNode(Node):
     def _decide(self, executor: SingleThreadedExecutor, run: Episode, tick: Tick, episode: int) -> None:
         decision, closed = tick.decision, tick.closed
         assert decision is not None
-        self.bound_pub.publish(hi.BoundMessage(
-            episode=episode, bound=decision.bound, time_ns=decision.time_ns, state=decision.state,
-            reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
-            gains=closed.gains if closed else self.schedule.current, fallen=False, done=False).to_msg())
+        self.bound_pub.publish(hi.BoundMessage.at_decision(episode, decision, closed, self.schedule.current).to_msg())
         timeout, scheduler = self.values["gains_timeout_s"], self.gains_sub.get_publisher_count() > 0
         if gains_wait_needed(self.wait.mode, self.values["wait_for_scheduler"], scheduler) \
                 and not spin_until(executor, lambda: self.schedule.has_gains_for(decision.time_ns), timeout):
@@ -239,12 +234,6 @@ class SimNode(Node):
             self.log.warn("gains timeout", f"no gains from a scheduler for bound {decision.bound} within "
                                            f"{timeout} s; keeping {self.schedule.current}")
         run.decide(self.schedule.begin_bound(decision.time_ns))
-
-    def _publish_state(self, tick: Tick) -> None:
-        joints, odom = hi.observation_to_msgs(tick.observation, tick.time_ns)
-        self.joints_pub.publish(joints)
-        self.odom_pub.publish(odom)
-        self.clock_pub.publish(hi.clock_msg(tick.time_ns))  # last: the controller needs the state, not the clock
 
     def _await_command(self, executor: SingleThreadedExecutor, tick: Tick, tick_start: float, period: float):
         """The tick's command, once it is in or its deadline has passed (see CommandWait); counted and warned."""

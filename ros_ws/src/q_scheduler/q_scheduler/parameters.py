@@ -5,7 +5,7 @@ Kept apart from the node so that ``hopper launch --set`` and the config check ca
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, get_args
 
 from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED
 from hopper_core.learning.online import ALGORITHMS, LearnerConfig
@@ -13,10 +13,12 @@ from hopper_core.learning.qfunction import KERNEL_NORMS, UPDATE_RULES
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec
 
+Policy = Literal["fixed", "random", "learning"]
+POLICIES: tuple[Policy, ...] = get_args(Policy)
 D = LearnerConfig()
 PARAMS = [
     ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, or online learning",
-              choices=("fixed", "random", "learning")),
+              choices=POLICIES),
     ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
     ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
     ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
@@ -53,8 +55,11 @@ PARAMS = [
 LIVE_LEARNING = ("algorithm", "epsilon", "epsilon_decay", "epsilon_min", "alpha", "step_cap", "gamma",
                  "per_step_discount", "rule")
 """Learning parameters a running learner takes on at once (the others shape the Q-function, read at start)."""
-POLICY_PARAMS = {"fixed": frozenset({"policy", "k_foot", "kp_att", "kd_att"}), "random": frozenset({"policy", "seed"}),
-                 "learning": frozenset({"policy", *LIVE_LEARNING})}
+POLICY_PARAMS: dict[Policy, frozenset[str]] = {
+    "fixed": frozenset({"policy", "k_foot", "kp_att", "kd_att"}),
+    "random": frozenset({"policy", "seed"}),
+    "learning": frozenset({"policy", *LIVE_LEARNING}),
+}
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""
 

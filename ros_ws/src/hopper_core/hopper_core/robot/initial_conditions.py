@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -128,8 +129,9 @@ def test_set() -> list[InitialCondition]:
     return sample_initial_conditions(N_TEST, TEST_SEED, speed_sd=SET_SPEED_SD)
 
 
-CONDITION_SETS = ("test", "train", "random", "fixed")
+ConditionSet = Literal["test", "train", "random", "fixed"]
 """Where episodes start: the fixed test set (cycled), the training stream, seeded draws, or one fixed start."""
+CONDITION_SETS: tuple[ConditionSet, ...] = get_args(ConditionSet)
 
 
 class Starts:
@@ -140,7 +142,7 @@ class Starts:
         self._training = training_stream()
         self._test = test_set()
 
-    def __call__(self, kind: str, index: int, seed: int = 0, fixed: InitialCondition | None = None
+    def __call__(self, kind: ConditionSet, index: int, seed: int = 0, fixed: InitialCondition | None = None
                  ) -> InitialCondition:
         if kind == "test":
             return self._test[index % len(self._test)]

@@ -24,7 +24,7 @@ from packaging.version import Version
 from hopper_bringup import cli
 from hopper_bringup.config import NODES, default_config_path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 BRINGUP = REPO / "ros_ws" / "src" / "hopper_bringup"
 LAUNCH_FILE = BRINGUP / "launch" / "hopper.launch.py"
 DOCKERFILE = REPO / "docker" / "Dockerfile"

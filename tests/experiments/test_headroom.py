@@ -8,7 +8,7 @@ import numpy as np
 from hopper_core.control.gains import HAND_TUNED, Gains
 
 _spec = importlib.util.spec_from_file_location(
-    "schedule_headroom", Path(__file__).resolve().parents[1] / "tools" / "schedule_headroom.py")
+    "schedule_headroom", Path(__file__).resolve().parents[2] / "tools" / "schedule_headroom.py")
 headroom_tool = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(headroom_tool)
 
