@@ -115,6 +115,8 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
         run.decide(gains)
         record: BoundRecord | None = None
         while True:
+            if tick.command is not None:
+                self._controller.set_speed_command(tick.command)
             command, _ = self._controller.step(tick.observation)
             run.apply(command)
             tick = run.next_tick()

@@ -102,6 +102,7 @@ class RaibertController:
     def __init__(self, params: ControllerParams | None = None, gains: Gains = HAND_TUNED) -> None:
         self.params = params if params is not None else ControllerParams()
         self.gains = gains
+        self.speed_command: np.ndarray | None = None
         self.detector = PhaseDetector(self.params.phase)
         self.reset()
 
@@ -117,6 +118,15 @@ class RaibertController:
 
     def set_gains(self, gains: Gains) -> None:
         self.gains = gains
+
+    def set_speed_command(self, velocity: tuple[float, float] | None) -> None:
+        """Track this (vx, vy) from now on instead of ``params.desired_velocity`` (None: back to that)."""
+        self.speed_command = None if velocity is None else np.array(velocity, dtype=float)
+
+    @property
+    def desired_velocity(self) -> np.ndarray:
+        """The speed the controller tracks now, m/s along world x and y."""
+        return self.speed_command if self.speed_command is not None else np.asarray(self.params.desired_velocity)
 
     @property
     def phase(self) -> Phase:
@@ -148,8 +158,7 @@ class RaibertController:
         q, qd = obs.joint_positions, obs.joint_velocities
         if self.detector.phase is Phase.FLIGHT:
             foot = foot_placement(
-                obs.world_velocity[:2], np.asarray(p.desired_velocity), self.stance_time, self.gains.k_foot,
-                p.max_speed_error,
+                obs.world_velocity[:2], self.desired_velocity, self.stance_time, self.gains.k_foot, p.max_speed_error,
             ) + self.foot_bias
             lim = p.hip_limit - p.hip_margin
             target = np.clip(
@@ -173,7 +182,7 @@ class RaibertController:
             t0, x0 = self._last_liftoff
             if obs.time > t0:
                 stride_velocity = (position - x0) / (obs.time - t0)
-                error = np.clip(stride_velocity - np.asarray(p.desired_velocity), -p.max_speed_error, p.max_speed_error)
+                error = np.clip(stride_velocity - self.desired_velocity, -p.max_speed_error, p.max_speed_error)
                 self.foot_bias = np.clip(self.foot_bias + p.speed_ki * error, -p.max_foot_bias, p.max_foot_bias)
         self._last_liftoff = (obs.time, position)
 

@@ -15,7 +15,7 @@ import hashlib
 import math
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +53,17 @@ ROBOT_COLOURS: dict[int, tuple[float, float, float, float]] = {
 URDF_FIELDS = frozenset(f.name for f in fields(HopperParams)) - RUNTIME_PARAMS - {"gravity", "physics_rate_hz"}
 """Parameters baked into the robot's URDF (masses, sizes, joint ranges): a change needs a new body, which
 :meth:`HopperSim.use_params` arranges for the next reset. Gravity and the physics rate are set at every reset."""
+
+
+@dataclass(frozen=True)
+class SimSnapshot:
+    """A saved state of one :class:`HopperSim` (valid until its next reset)."""
+
+    state_id: int
+    steps: int
+    command: JointCommand
+    push_force: tuple[float, float]
+    params: HopperParams
 
 
 class _Client:
@@ -234,6 +245,26 @@ class HopperSim:
             step(physicsClientId=cid)
         self.steps += n
         self._observed = None
+
+    # --- snapshots (for lookahead: try a choice, come back) ---
+    def snapshot(self) -> SimSnapshot:
+        """The whole simulated state now (PyBullet's in-memory state and this object's own); see :meth:`restore`."""
+        return SimSnapshot(self._client.saveState(), self.steps, self._command, self._push_force, self._params)
+
+    def restore(self, snapshot: SimSnapshot) -> None:
+        """Back to a snapshot of this world (taken since the last reset): what follows is bit for bit what
+        followed the snapshot the first time, given the same commands."""
+        self._client.restoreState(snapshot.state_id)
+        self.steps, self._command, self._push_force = snapshot.steps, snapshot.command, snapshot.push_force
+        if snapshot.params != self._params:
+            self._params = snapshot.params
+            self._apply_friction()
+        self._observed = None
+        self._apply_hip_command()
+
+    def forget(self, snapshot: SimSnapshot) -> None:
+        """Free a snapshot's memory in PyBullet."""
+        self._client.removeState(snapshot.state_id)
 
     # --- pushes ---
     def push_velocity(self, dvx: float, dvy: float) -> None:

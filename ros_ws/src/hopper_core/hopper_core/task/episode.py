@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hopper_core.control.command import SpeedProfile
 from hopper_core.control.controller import ControllerParams, RaibertController
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, GainsPolicy, scheduler_state
@@ -27,7 +28,7 @@ from hopper_core.robot.phase import LIFTOFF, PhaseDetector
 from hopper_core.robot.pushes import Push, PushQueue
 from hopper_core.robot.simulator import Simulator
 from hopper_core.robot.types import JointCommand, Observation
-from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, step_reward
+from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, TrackingReward, step_reward
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,8 @@ class EpisodeConfig:
     max_steps: int = EPISODE_STEPS
     reward_lambda: float = REWARD_LAMBDA
     pushes: tuple[Push, ...] = ()  # horizontal disturbances of this episode (hopper_core.robot.pushes)
+    command: SpeedProfile | None = None  # a speed command over time; None: the controller's desired_velocity
+    reward: TrackingReward | None = None  # None: the report's reward (lambda above); else the scenarios' reward
 
     def __post_init__(self) -> None:
         if self.control_rate_hz <= 0 or self.control_rate_hz > self.robot.physics_rate_hz:
@@ -82,6 +85,24 @@ class EpisodeResult:
     bounds: list[BoundRecord]
     fall_time: float | None = None  # s
     trajectory: np.ndarray | None = None  # (steps, len(TRAJECTORY_FIELDS)) when recorded
+    max_steps: int = EPISODE_STEPS  # reward steps the episode would have had without a fall
+    speed_error_sq: float = 0.0  # sum over the upright steps of |v - v_cmd|^2, (m/s)^2
+    attitude_sq: float = 0.0  # sum over the upright steps of roll^2 + pitch^2, rad^2
+
+    @property
+    def score(self) -> float:
+        """The total reward per 500 steps (a fall's lost steps count as 0): the same scale for any length."""
+        return self.total_reward / self.max_steps * EPISODE_STEPS
+
+    @property
+    def speed_rms(self) -> float:
+        """RMS speed-tracking error over the upright steps, m/s."""
+        return float(np.sqrt(self.speed_error_sq / self.steps)) if self.steps else float("nan")
+
+    @property
+    def attitude_rms(self) -> float:
+        """RMS body tilt (roll and pitch together) over the upright steps, rad."""
+        return float(np.sqrt(self.attitude_sq / self.steps)) if self.steps else float("nan")
 
     def column(self, name: str) -> np.ndarray:
         """One column of the recorded trajectory."""
@@ -152,6 +173,7 @@ class Tick:
     observation: Observation  # measured (IMU bias included)
     decision: Decision | None  # a new bound starts at this tick: choose its gains before the command
     closed: BoundRecord | None  # the bound that ended at this tick, if one did
+    command: tuple[float, float] | None = None  # the speed command of this tick (None: the controller's own)
 
 
 class Episode:
@@ -175,6 +197,8 @@ class Episode:
         self._pending: Decision | None = None
         self._true: Observation | None = None
         self.pushes = PushQueue(config.pushes, 1.0 / config.control_rate_hz)
+        self.command: tuple[float, float] | None = None
+        self.speed_error_sq, self.attitude_sq = 0.0, 0.0
 
     def next_tick(self) -> Tick | None:
         """Read the state at the start of the next tick; None once the episode is over."""
@@ -184,16 +208,18 @@ class Episode:
         true_obs = sim.true_observation()
         measured = sim.observe(true_obs)
         closed = None
+        if self.config.command is not None:
+            self.command = self.config.command.at(true_obs.time)
         if not self._released:
             self._released = True
             self._pending = Decision(0, scheduler_state(measured), sim.time_ns)
             self._true = true_obs
-            return Tick(sim.time_ns, measured, self._pending, None)
+            return Tick(sim.time_ns, measured, self._pending, None, self.command)
         if LIFTOFF in tracker.update(true_obs):
             closed = tracker.close(true_obs.time, fallen=False, complete=True)
             self._pending = Decision(len(tracker.records), scheduler_state(measured), sim.time_ns)
             self._true = true_obs
-        return Tick(sim.time_ns, measured, self._pending, closed)
+        return Tick(sim.time_ns, measured, self._pending, closed, self.command)
 
     def decide(self, gains: Gains) -> None:
         """Open the bound of the pending decision with these gains."""
@@ -226,7 +252,14 @@ class Episode:
             return
         roll, pitch, yaw = true_obs.roll_pitch_yaw
         vx, vy = true_obs.world_velocity[:2]
-        r = step_reward(roll, pitch, float(vx), float(vy), config.controller.desired_velocity, config.reward_lambda)
+        desired = self.command if self.command is not None else config.controller.desired_velocity
+        ex, ey = float(vx) - desired[0], float(vy) - desired[1]
+        self.speed_error_sq += ex * ex + ey * ey
+        self.attitude_sq += roll * roll + pitch * pitch
+        if config.reward is None:
+            r = step_reward(roll, pitch, float(vx), float(vy), desired, config.reward_lambda)
+        else:
+            r = config.reward.step(roll, pitch, ex * ex + ey * ey)
         self.total += r
         self.tracker.add_reward(r)
         if self.record:
@@ -251,7 +284,9 @@ class Episode:
             raise RuntimeError("the episode is still running")
         trajectory = np.array(self._rows).reshape(-1, len(TRAJECTORY_FIELDS)) if self.record else None
         return EpisodeResult(total_reward=self.total, steps=self.step, fallen=self.fallen,
-                             bounds=self.tracker.records, fall_time=self.fall_time, trajectory=trajectory)
+                             bounds=self.tracker.records, fall_time=self.fall_time, trajectory=trajectory,
+                             max_steps=self.config.max_steps, speed_error_sq=self.speed_error_sq,
+                             attitude_sq=self.attitude_sq)
 
 
 TickHook = Callable[[Episode, Tick, Gains], None]
@@ -291,6 +326,8 @@ def run_episode(
                 gains = policy.choose(tick.decision.state, tick.decision.bound)
                 controller.set_gains(gains)
                 run.decide(gains)
+            if tick.command is not None:
+                controller.set_speed_command(tick.command)
             if on_tick is not None:
                 on_tick(run, tick, controller.gains)
             command, _ = controller.step(tick.observation)

@@ -13,6 +13,8 @@ not clipped: a very fast or steeply tilted robot earns negative reward until it 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 REWARD_LAMBDA = 0.05
 REWARD_PERIOD = 0.01  # s of simulated time per reward step
 EPISODE_STEPS = 500  # reward steps per episode (5 s)
@@ -30,3 +32,24 @@ def step_reward(
     ex = vx - desired_velocity[0]
     ey = vy - desired_velocity[1]
     return 1.0 - lam * (roll * roll + pitch * pitch + ex * ex + ey * ey)
+
+
+@dataclass(frozen=True)
+class TrackingReward:
+    """The scenarios' reward, one a user of a speed command cares about: every 10 ms while upright,
+
+        r = 1 - speed_weight |v - v_cmd|^2 - attitude_weight (roll^2 + pitch^2)
+
+    and 0 for every step left after a fall (the episode ends: a fall loses the rest). With weight 1 a 0.3 m/s
+    speed error costs 0.09 a step, 45 points over 500 steps, where the report's lambda = 0.05 made it 2.
+    """
+
+    speed_weight: float = 1.0  # per (m/s)^2
+    attitude_weight: float = 1.0  # per rad^2
+
+    def __post_init__(self) -> None:
+        if not (self.speed_weight >= 0 and self.attitude_weight >= 0):
+            raise ValueError(f"reward weights must be >= 0, got {self.speed_weight!r}, {self.attitude_weight!r}")
+
+    def step(self, roll: float, pitch: float, speed_error_sq: float) -> float:
+        return 1.0 - self.speed_weight * speed_error_sq - self.attitude_weight * (roll * roll + pitch * pitch)
