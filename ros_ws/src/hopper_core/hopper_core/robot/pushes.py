@@ -126,6 +126,22 @@ class PushConfig:
                      for t, s, h in zip(times, sizes, headings, strict=True))
 
 
+@dataclass(frozen=True)
+class PayloadChange:
+    """From ``time`` s after release the body carries ``kg`` more than its nominal mass (0: back to nominal)."""
+
+    time: float
+    kg: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.time) and self.time >= 0 and math.isfinite(self.kg)):
+            raise ValueError(f"a payload change needs a time >= 0 s and a finite mass, got {self!r}")
+
+    @property
+    def time_ns(self) -> int:
+        return round(self.time * 1e9)
+
+
 class PushQueue:
     """The pushes of one running episode, turned into what the simulation must do at each control tick."""
 

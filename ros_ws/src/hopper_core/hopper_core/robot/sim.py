@@ -23,8 +23,9 @@ import numpy as np
 from hopper_core.robot.bullet import pybullet
 from hopper_core.robot.display import display_problem
 from hopper_core.robot.initial_conditions import InitialCondition
-from hopper_core.robot.model import JOINT_NAMES, render_urdf, shipped_urdf_path
+from hopper_core.robot.model import JOINT_NAMES, box_inertia, render_urdf, shipped_urdf_path
 from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.terrain import FLAT, Terrain
 from hopper_core.robot.types import (
     SAFE_COMMAND,
     JointCommand,
@@ -64,6 +65,7 @@ class SimSnapshot:
     command: JointCommand
     push_force: tuple[float, float]
     params: HopperParams
+    payload: float
 
 
 class _Client:
@@ -98,6 +100,9 @@ class HopperSim:
         self._urdf_path = self._urdf_for(params)
         self.robot = -1
         self.ground = -1
+        self._terrain = FLAT
+        self.terrain_bodies: list[int] = []
+        self._payload = 0.0
         self.steps = 0
         self._observed: tuple[int, Observation] | None = None  # (steps, observation) of the last read
         self._shin = JOINT_NAMES.index("leg")
@@ -144,6 +149,8 @@ class HopperSim:
         c.setGravity(0, 0, -p.gravity)
         plane = c.createCollisionShape(pybullet.GEOM_PLANE)
         self.ground = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
+        self.terrain_bodies = [c.createMultiBody(baseMass=0, baseCollisionShapeIndex=c.createCollisionShape(
+            pybullet.GEOM_MESH, vertices=block.vertices())) for block in self._terrain.blocks]
         orientation = rpy_to_quaternion(ic.roll, ic.pitch, ic.yaw)
         base_z = ic.drop_height + p.foot_radius + p.leg_length * math.cos(ic.roll) * math.cos(ic.pitch)
         self.robot = c.loadURDF(
@@ -162,6 +169,7 @@ class HopperSim:
         self._observed = None
         self._command = SAFE_COMMAND
         self._push_force = (0.0, 0.0)
+        self._payload = 0.0
         self._apply_hip_command()
         return self.observe()
 
@@ -192,10 +200,41 @@ class HopperSim:
         self._apply_hip_command()
         return self.params
 
+    def use_terrain(self, terrain: Terrain) -> None:
+        """Build ``terrain`` on the ground from the next :meth:`reset` on."""
+        self._terrain = terrain
+
+    @property
+    def terrain(self) -> Terrain:
+        return self._terrain
+
     def _apply_friction(self) -> None:
-        f = self.params.foot_friction
-        self._client.changeDynamics(self.ground, -1, lateralFriction=f, restitution=0.0)
-        self._client.changeDynamics(self.robot, self._shin, lateralFriction=f, restitution=0.0)
+        """The foot's friction with the ground is ``foot_friction`` (a patch: its own): Bullet multiplies the two
+        bodies' coefficients, so the foot's is 1 and the ground carries the value."""
+        c, f = self._client, self.params.foot_friction
+        c.changeDynamics(self.robot, self._shin, lateralFriction=1.0, restitution=0.0)
+        c.changeDynamics(self.ground, -1, lateralFriction=f, restitution=0.0)
+        for body, block in zip(self.terrain_bodies, self._terrain.blocks, strict=True):
+            # soft ground: a spring of this stiffness, damped about critically for the 10 kg body on it
+            soft = {} if block.stiffness is None else {"contactStiffness": block.stiffness,
+                                                        "contactDamping": 2 * math.sqrt(block.stiffness * 10.0)}
+            c.changeDynamics(body, -1, lateralFriction=f if block.friction is None else block.friction,
+                             restitution=0.0, **soft)
+
+    def set_payload(self, kg: float) -> None:
+        """Carry ``kg`` more on the body from now on (spread like the body, so its inertia grows in proportion);
+        a reset takes it off."""
+        p = self.params
+        mass = p.body_mass + kg
+        if mass <= 0:
+            raise ValueError(f"the body's mass with the payload must be > 0 kg, got {mass!r}")
+        inertia = list(box_inertia(mass, *p.body_size))
+        self._client.changeDynamics(self.robot, -1, mass=mass, localInertiaDiagonal=inertia)
+        self._payload = kg
+
+    @property
+    def payload(self) -> float:
+        return self._payload
 
     # --- stepping ---
     def command(self, cmd: JointCommand) -> JointCommand:
@@ -249,13 +288,16 @@ class HopperSim:
     # --- snapshots (for lookahead: try a choice, come back) ---
     def snapshot(self) -> SimSnapshot:
         """The whole simulated state now (PyBullet's in-memory state and this object's own); see :meth:`restore`."""
-        return SimSnapshot(self._client.saveState(), self.steps, self._command, self._push_force, self._params)
+        return SimSnapshot(self._client.saveState(), self.steps, self._command, self._push_force, self._params,
+                           self._payload)
 
     def restore(self, snapshot: SimSnapshot) -> None:
         """Back to a snapshot of this world (taken since the last reset): what follows is bit for bit what
         followed the snapshot the first time, given the same commands."""
         self._client.restoreState(snapshot.state_id)
         self.steps, self._command, self._push_force = snapshot.steps, snapshot.command, snapshot.push_force
+        if snapshot.payload != self._payload:
+            self.set_payload(snapshot.payload)
         if snapshot.params != self._params:
             self._params = snapshot.params
             self._apply_friction()
@@ -338,9 +380,9 @@ class HopperSim:
         return momentum / mass
 
     def body_touches_ground(self) -> bool:
-        """True if any link but the foot is in contact with the ground."""
-        contacts = self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground)
-        return any(cp[3] != self._shin for cp in contacts)
+        """True if any link but the foot is in contact with the ground or the terrain."""
+        return any(cp[3] != self._shin for body in (self.ground, *self.terrain_bodies)
+                   for cp in self._client.getContactPoints(bodyA=self.robot, bodyB=body))
 
     def fallen(self, obs: Observation | None = None) -> bool:
         """The fall test: the body (or any link but the foot) touches the ground, or tilts past ``fall_tilt``.
@@ -354,7 +396,8 @@ class HopperSim:
 
     def foot_contact(self) -> bool:
         """True if the foot touches the ground (ground truth, for tests; the controller infers contact)."""
-        return bool(self._client.getContactPoints(bodyA=self.robot, bodyB=self.ground, linkIndexA=self._shin))
+        return any(self._client.getContactPoints(bodyA=self.robot, bodyB=body, linkIndexA=self._shin)
+                   for body in (self.ground, *self.terrain_bodies))
 
     # --- pictures ---
     def camera_image(self, width: int, height: int, target: Sequence[float], distance: float, yaw: float,

@@ -12,6 +12,7 @@ from typing import Protocol
 
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.params import HopperParams
+from hopper_core.robot.terrain import Terrain
 from hopper_core.robot.types import JointCommand, Observation
 
 
@@ -28,6 +29,12 @@ class Simulator(Protocol):
 
     def use_params(self, params: HopperParams) -> None:
         """Simulate this robot from the next reset on."""
+
+    def use_terrain(self, terrain: Terrain) -> None:
+        """Build this terrain from the next reset on."""
+
+    def set_payload(self, kg: float) -> None:
+        """Carry this much more mass on the body from now on (until the next reset)."""
 
     def reset(self, ic: InitialCondition) -> Observation:
         """Put the robot where ``ic`` says and release it; returns the first measured observation."""

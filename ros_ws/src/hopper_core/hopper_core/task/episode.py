@@ -25,8 +25,9 @@ from hopper_core.control.policy import BoundRecord, GainsPolicy, scheduler_state
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
 from hopper_core.robot.phase import LIFTOFF, PhaseDetector
-from hopper_core.robot.pushes import Push, PushQueue
+from hopper_core.robot.pushes import PayloadChange, Push, PushQueue
 from hopper_core.robot.simulator import Simulator
+from hopper_core.robot.terrain import FLAT, Terrain
 from hopper_core.robot.types import JointCommand, Observation
 from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, TrackingReward, step_reward
 
@@ -42,6 +43,8 @@ class EpisodeConfig:
     reward_lambda: float = REWARD_LAMBDA
     pushes: tuple[Push, ...] = ()  # horizontal disturbances of this episode (hopper_core.robot.pushes)
     command: SpeedProfile | None = None  # a speed command over time; None: the controller's desired_velocity
+    terrain: Terrain = FLAT  # blocks, slopes and patches on the ground (hopper_core.robot.terrain)
+    payloads: tuple[PayloadChange, ...] = ()  # the body's mass changed at these times
     reward: TrackingReward | None = None  # None: the report's reward (lambda above); else the scenarios' reward
 
     def __post_init__(self) -> None:
@@ -187,6 +190,7 @@ class Episode:
 
     def __init__(self, sim: Simulator, ic: InitialCondition, config: EpisodeConfig, record: bool = False) -> None:
         sim.use_params(config.robot)  # a reused simulation takes on this episode's robot, body included
+        sim.use_terrain(config.terrain)
         self.sim, self.config, self.record = sim, config, record
         sim.reset(ic)
         self.tracker = BoundTracker(config)
@@ -198,6 +202,7 @@ class Episode:
         self._true: Observation | None = None
         self.pushes = PushQueue(config.pushes, 1.0 / config.control_rate_hz)
         self.command: tuple[float, float] | None = None
+        self._payloads = sorted(config.payloads, key=lambda change: change.time)
         self.speed_error_sq, self.attitude_sq = 0.0, 0.0
 
     def next_tick(self) -> Tick | None:
@@ -235,6 +240,8 @@ class Episode:
         if self._pending is not None:
             raise RuntimeError("a gain decision is pending: call decide() first")
         sim, config = self.sim, self.config
+        while self._payloads and self._payloads[0].time_ns <= sim.time_ns:
+            sim.set_payload(self._payloads.pop(0).kg)
         kick, force = self.pushes.at_tick(sim.time_ns)
         if kick is not None:
             sim.push_velocity(*kick)
