@@ -13,11 +13,9 @@ import pytest
 
 from hopper_core.learning.online import LearnerConfig
 from hopper_core.robot.params import DEFAULT_PARAMS
+from hopper_core.robot.wear import DEFAULT_WEAR, WEAR_ITEMS, WearProfile
 from hopper_experiments.wear import (
-    DEFAULT_WEAR,
-    WEAR_ITEMS,
     WearConfig,
-    WearProfile,
     recovery_episodes,
     run,
     run_method,
@@ -136,3 +134,11 @@ def test_the_figure_colours_of_every_method_agree_between_the_panels():
     legend = {line.get_label(): line.get_color() for line in upper.get_lines() if not line.get_label().startswith("_")}
     below = {line.get_label(): line.get_color() for line in lower.get_lines() if not line.get_label().startswith("_")}
     assert len(legend) == 4 and len(below) == 3 and all(legend[label] == colour for label, colour in below.items())
+
+
+def test_a_profile_scaled_part_of_the_way_interpolates_every_item():
+    half = WearProfile(spring=0.6, payload_kg=4.0, pitch_bias_deg=-4.0).scaled(0.5)
+    assert half == WearProfile(spring=0.8, payload_kg=2.0, pitch_bias_deg=-2.0)
+    assert DEFAULT_WEAR.scaled(0.0) == WearProfile() and DEFAULT_WEAR.scaled(1.0) == DEFAULT_WEAR
+    with pytest.raises(ValueError, match="wear level"):
+        DEFAULT_WEAR.scaled(1.5)

@@ -40,8 +40,9 @@ from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.online import LearnerConfig, OnlineLearner
 from hopper_core.learning.qfunction import GreedyQPolicy, RBFQFunction
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
-from hopper_core.robot.params import DEFAULT_PARAMS, HopperParams
+from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.wear import DEFAULT_WEAR, WEAR_ITEMS, WearProfile
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_experiments.experiment_cli import experiment_config, experiment_parser, run_and_show
 from hopper_experiments.reproduce import ReproduceConfig, collect_dataset, experiment1
@@ -51,99 +52,6 @@ WEAR_SEED = 20_240_503  # the generator of the wear runs' starts (not the traini
 METHODS = ("hand_tuned", "batch_frozen", "sarsa", "q_learning")
 LABELS = {"hand_tuned": "hand-tuned gains", "batch_frozen": "batch-learned schedule (exp. 1), frozen",
           "sarsa": "online SARSA", "q_learning": "online Q-learning"}
-
-
-@dataclass(frozen=True)
-class WearItem:
-    """One way a robot wears: which parameter it changes, how, and the values a user may give."""
-
-    field: str  # the HopperParams field
-    how: str  # "scale": the nominal value times the given factor; "add": plus the given amount (in ``unit``)
-    low: float
-    high: float
-    text: str  # as a results table names it
-    unit: str = ""  # of an added amount ("deg" is converted to rad)
-
-
-WEAR_ITEMS: dict[str, WearItem] = {
-    "spring": WearItem("spring_stiffness", "scale", 0.15, 3.0, "spring stiffness"),  # < 0.14: bottoms out
-    "damping": WearItem("spring_damping", "scale", 0.0, 20.0, "spring damping"),
-    "hip_torque": WearItem("hip_torque_limit", "scale", 0.02, 2.5, "hip torque limit"),
-    "hip_velocity": WearItem("hip_velocity_limit", "scale", 0.05, 2.5, "hip velocity limit"),
-    "hip_range": WearItem("hip_limit", "scale", 0.05, 1.9, "hip joint range"),
-    "body_mass": WearItem("body_mass", "scale", 0.2, 5.0, "body mass"),
-    "payload_kg": WearItem("body_mass", "add", 0.0, 50.0, "payload", "kg"),
-    "roll_bias_deg": WearItem("imu_roll_bias", "add", -20.0, 20.0, "IMU roll bias", "deg"),
-    "pitch_bias_deg": WearItem("imu_pitch_bias", "add", -20.0, 20.0, "IMU pitch bias", "deg"),
-}
-"""The wear a user can set (``hopper wear --profile NAME=VALUE,...``): factors of the nominal value, or amounts
-added to it. A scaled item is 1 and an added one 0 when unworn."""
-
-
-@dataclass(frozen=True)
-class WearProfile:
-    """How the robot changes at the wear point; every field is a :data:`WEAR_ITEMS` entry (unworn by default)."""
-
-    spring: float = 1.0
-    damping: float = 1.0
-    hip_torque: float = 1.0
-    hip_velocity: float = 1.0
-    hip_range: float = 1.0
-    body_mass: float = 1.0
-    payload_kg: float = 0.0
-    roll_bias_deg: float = 0.0
-    pitch_bias_deg: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name, item in WEAR_ITEMS.items():
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and item.low <= value <= item.high):
-                raise ValueError(f"wear {name}={value!r} is out of range [{item.low:g}, {item.high:g}]")
-
-    @classmethod
-    def parse(cls, text: str) -> WearProfile:
-        """From ``"spring=0.8,hip_torque=0.5,pitch_bias_deg=-4"``; raises ValueError naming a bad entry."""
-        values: dict[str, float] = {}
-        for entry in filter(None, (e.strip() for e in text.split(","))):
-            name, equals, value = (part.strip() for part in entry.partition("="))
-            if name not in WEAR_ITEMS:
-                raise ValueError(f"unknown wear {name!r}; the names are {', '.join(WEAR_ITEMS)}")
-            try:
-                if not equals:
-                    raise ValueError
-                values[name] = float(value)
-            except ValueError:
-                raise ValueError(f"wear {entry!r}: expected NAME=NUMBER, e.g. spring=0.8") from None
-        return cls(**values)
-
-    def changes(self) -> dict[str, float]:
-        """The worn items and their values (unworn ones left out), in :data:`WEAR_ITEMS` order."""
-        unworn = WearProfile()
-        return {name: getattr(self, name) for name in WEAR_ITEMS if getattr(self, name) != getattr(unworn, name)}
-
-    def describe(self) -> str:
-        """For a title or a table: "spring stiffness x0.8, IMU pitch bias -4 deg" ("no wear" if unworn)."""
-        parts = []
-        for name, value in self.changes().items():
-            item = WEAR_ITEMS[name]
-            parts.append(f"{item.text} x{value:g}" if item.how == "scale" else f"{item.text} {value:+g} {item.unit}")
-        return ", ".join(parts) or "no wear"
-
-    def apply(self, params: HopperParams) -> HopperParams:
-        """``params`` worn by this profile (scaled items multiply, added items add; degrees become radians)."""
-        changed: dict[str, float] = {}
-        for name, value in self.changes().items():
-            item = WEAR_ITEMS[name]
-            current = changed.get(item.field, getattr(params, item.field))
-            if item.how == "scale":
-                changed[item.field] = current * value
-            else:
-                changed[item.field] = current + (math.radians(value) if item.unit == "deg" else value)
-        return params.with_changes(**changed)
-
-
-DEFAULT_WEAR = WearProfile(spring=0.7, hip_torque=0.6, roll_bias_deg=3.0)
-"""The project's default wear: leg spring stiffness -30%, hip torque limit -40%, a 3 deg IMU roll bias."""
 
 
 @dataclass(frozen=True)
