@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -37,6 +37,10 @@ reproduce: $(STAMP)
 # Adaptation under wear: fixed, frozen batch-learned and online schedules: results/wear/.
 wear: $(STAMP)
 	$(VENV)/bin/hopper wear --out results/wear
+
+# How much a gain schedule could win per scenario, before any learning: results/scenarios/ (headroom.json, .md).
+headroom: $(STAMP)
+	$(VENV)/bin/hopper headroom --out results/scenarios
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -16,6 +16,7 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
     hopper plot RUN_DIR                                   (PNG pictures of a recorded run)
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
     hopper wear [--quick] [--seeds N] [--out DIR]        (adaptation under wear, no ROS)
+    hopper headroom [--quick] [--scenarios A,B] [--out DIR]  (what a schedule could win per scenario, no ROS)
     hopper render [--out F.gif] [--seconds S] ...        (a GIF of an episode, headless, no ROS)
 """
 
@@ -440,7 +441,8 @@ def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
 
 
 PASS_THROUGH = {"reproduce": "hopper_experiments.reproduce", "plot": "hopper_bringup.run_plots",
-                "wear": "hopper_experiments.wear", "render": "hopper_experiments.render"}
+                "wear": "hopper_experiments.wear", "render": "hopper_experiments.render",
+                "headroom": "hopper_experiments.headroom"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
@@ -491,7 +493,8 @@ def parser() -> argparse.ArgumentParser:
     binfo.add_argument("file")
     bag.set_defaults(func=cmd_bag)
 
-    for name, text in (("plot", "PNG pictures of a recorded run (hopper plot --help)"),
+    for name, text in (("headroom", "how much a gain schedule could win per scenario (hopper headroom --help)"),
+                       ("plot", "PNG pictures of a recorded run (hopper plot --help)"),
                        ("wear", "adaptation under wear: fixed, frozen and online schedules (hopper wear --help)"),
                        ("render", "a GIF of one episode, headless (hopper render --help)")):
         sub.add_parser(name, add_help=False, help=text).add_argument("args", nargs=argparse.REMAINDER)

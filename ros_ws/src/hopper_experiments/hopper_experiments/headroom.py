@@ -1,0 +1,317 @@
+"""How much a gain schedule could win on each scenario, measured before any learning (``make headroom``).
+
+Per scenario, on its held-out episodes:
+
+* **hand-tuned** gains, and the **best fixed** gains (CMA-ES on training episodes, the budget a learner gets);
+* an **operating-point oracle**: the best vector of a designed grid per operating point (the scenario's main
+  drawn context: command speed, push size, block height, payload, patch friction or wear level, in three buckets
+  cut at the training episodes' terciles), chosen on training episodes and told the context on held-out ones;
+* a **per-bound lookahead oracle** (:mod:`hopper_experiments.oracle`) on a random subset of ``n_oracle`` held-out
+  episodes, paired with the best fixed gains on the same episodes.
+
+A scenario **qualifies** when the per-bound oracle beats the best fixed gains by at least ``min_gain`` points per
+500 steps or with at least ``min_fall_cut`` fewer falls (relative), the paired 95% bootstrap CI above 0. Scores
+are the tracking reward per 500 steps (:attr:`~hopper_core.task.episode.EpisodeResult.score`); falls and the
+score of the episodes that did not fall are reported apart. Episode results are cached by what they depend on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import inspect
+import json
+import math
+import multiprocessing
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from itertools import product
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
+from hopper_core.learning.tuning import from_unit, to_unit
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import run_episode
+from hopper_core.task.scenarios import SCENARIOS, Scenario
+from hopper_experiments.oracle import oracle_episode
+from hopper_experiments.stats import bootstrap_ci
+
+DESIGNED_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)))
+"""27 vectors over the part of the safe ranges where this robot hops (k_foot s, kp_att 1/s, kd_att)."""
+CACHE_VERSION = "1"
+
+
+@dataclass(frozen=True)
+class HeadroomConfig:
+    scenarios: tuple[str, ...] = tuple(SCENARIOS)
+    n_heldout: int = 300
+    n_oracle: int = 60
+    n_train: int = 40  # training episodes for the operating-point oracle's choice (every grid vector on each)
+    cma_budget: int = 480  # training episodes CMA-ES may spend
+    cma_batch: int = 8  # training episodes per candidate and generation (common random numbers)
+    horizon: int = 2  # bounds the oracle's most promising candidates are played
+    refine: int = 8  # candidates (best after one bound) played over the whole horizon
+    min_gain: float = 5.0  # points per 500 steps
+    min_fall_cut: float = 0.2  # of the best fixed gains' falls
+    seed: int = 0
+    duration_s: float | None = None  # episodes this long instead of each scenario's own (quick runs)
+
+    @classmethod
+    def quick(cls) -> HeadroomConfig:
+        """A tiny run for tests (numbers not meaningful)."""
+        return cls(scenarios=("push", "payload"), n_heldout=4, n_oracle=2, n_train=2, cma_budget=12, cma_batch=2,
+                   duration_s=3.0)
+
+
+# --- running episodes, cached ---
+@dataclass(frozen=True)
+class Outcome:
+    score: float
+    fallen: bool
+    speed_rms: float
+    attitude_rms: float
+
+
+def _source_digest() -> str:
+    import hopper_core
+
+    h = hashlib.sha256(CACHE_VERSION.encode())
+    for path in sorted(Path(hopper_core.__file__).parent.rglob("*.py")):
+        h.update(path.read_bytes())
+    h.update(inspect.getsource(oracle_episode).encode())
+    return h.hexdigest()[:12]
+
+
+@dataclass
+class Runner:
+    """Runs (scenario, split, episode, gains) jobs over worker processes, caching every outcome on disk."""
+
+    workers: int = 0
+    cache: Path | None = None
+    _memo: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def _store(self, scenario: Scenario) -> tuple[Path | None, dict[str, Any]]:
+        key = hashlib.sha256(json.dumps([scenario.to_dict(), _source_digest()], sort_keys=True).encode()).hexdigest()
+        path = self.cache / f"{scenario.name}-{key[:12]}.json" if self.cache else None
+        if key not in self._memo:
+            self._memo[key] = json.loads(path.read_text()) if path and path.exists() else {}
+        return path, self._memo[key]
+
+    def fixed(self, scenario: Scenario, split: str, indices: Sequence[int], gains: Sequence[Gains]
+              ) -> list[list[Outcome]]:
+        """Outcomes[g][i] of fixed gains ``gains[g]`` on episode ``indices[i]``."""
+        return self._run(scenario, [("fixed", split, i, g) for g in gains for i in indices], len(indices))
+
+    def oracle(self, scenario: Scenario, indices: Sequence[int], tail: Gains, config: HeadroomConfig
+               ) -> list[Outcome]:
+        jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine) for i in indices]  # tail: in the grid
+        return self._run(scenario, jobs, len(indices))[0]
+
+    def _run(self, scenario: Scenario, jobs: list[tuple], width: int) -> list[list[Outcome]]:
+        path, store = self._store(scenario)
+        keys = [json.dumps([j[0], j[1], j[2], list(j[3].as_array()), *j[4:]]) for j in jobs]
+        todo = [(scenario, job) for job, key in zip(jobs, keys, strict=True) if key not in store]
+        if todo:
+            workers = self.workers or multiprocessing.cpu_count()
+            context = multiprocessing.get_context("fork")
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool:
+                for (_, job), outcome in zip(todo, pool.map(_job, todo, chunksize=1), strict=True):
+                    store[keys[jobs.index(job)]] = outcome
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps(store))
+        outcomes = [Outcome(*store[key]) for key in keys]
+        return [outcomes[k:k + width] for k in range(0, len(outcomes), width)]
+
+
+_worker_sim: HopperSim | None = None
+
+
+def _job(args: tuple[Scenario, tuple]) -> list:
+    global _worker_sim
+    scenario, (kind, split, index, gains, *oracle_args) = args
+    if _worker_sim is None:
+        _worker_sim = HopperSim()
+    ic, config = scenario.episode(split, index)
+    if kind == "fixed":
+        result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
+    else:
+        horizon, refine = oracle_args
+        result, _ = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
+    return [result.score, result.fallen, result.speed_rms, result.attitude_rms]
+
+
+# --- the baselines ---
+def best_fixed(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> Gains:
+    """CMA-ES over the gains (scaled to [0, 1]) on training episodes, from the hand-tuned gains."""
+    import cma
+
+    es = cma.CMAEvolutionStrategy(to_unit(HAND_TUNED.as_array()), 0.15,
+                                  {"bounds": [0.0, 1.0], "seed": config.seed + 1, "verbose": -9})
+    used, generation = 0, 0
+    while used + es.popsize * config.cma_batch <= config.cma_budget:
+        xs = es.ask()
+        batch = [1000 + generation * config.cma_batch + j for j in range(config.cma_batch)]
+        outcomes = runner.fixed(scenario, "train", batch, [from_unit(x) for x in xs])
+        es.tell(xs, [-np.mean([o.score for o in row]) for row in outcomes])
+        used += es.popsize * config.cma_batch
+        generation += 1
+    return from_unit(es.result.xfavorite)
+
+
+def operating_point(scenario: Scenario, split: str, index: int) -> float:
+    """The scenario's main drawn context of an episode (what an operating-point schedule would key on)."""
+    _ic, config = scenario.episode(split, index)
+    if scenario.wear:
+        return float(config.robot.spring_stiffness)
+    if config.payloads:
+        return config.payloads[0].kg
+    patches = [b.friction for b in config.terrain.blocks if b.friction is not None]
+    if patches:
+        return min(patches)
+    if config.terrain.blocks:
+        return max(b.top_end for b in config.terrain.blocks)
+    if config.pushes:
+        return sum(p.size for p in config.pushes)
+    if config.command is not None:
+        return float(np.mean([math.hypot(vx, vy) for _, vx, vy in config.command.points]))
+    return 0.0
+
+
+def buckets(values: np.ndarray, cuts: np.ndarray) -> np.ndarray:
+    return np.searchsorted(cuts, values)
+
+
+# --- one scenario ---
+def paired(a: np.ndarray, b: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    ci = bootstrap_ci(a - b, seed=seed)
+    return ci.mean, ci.low, ci.high
+
+
+def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[str, Any]:
+    heldout = list(range(config.n_heldout))
+    rng = np.random.default_rng([config.seed, scenario.seed])
+    oracle_ids = sorted(int(i) for i in rng.choice(config.n_heldout, size=min(config.n_oracle, config.n_heldout),
+                                                   replace=False))
+    tuned = best_fixed(runner, scenario, config)
+    hand, fixed = runner.fixed(scenario, "heldout", heldout, [HAND_TUNED, tuned])
+    # operating-point oracle: the best grid vector per context tercile, chosen on training episodes
+    train = list(range(config.n_train))
+    grid = [*DESIGNED_GRID, tuned]
+    train_scores = np.array([[o.score for o in row] for row in runner.fixed(scenario, "train", train, grid)])
+    train_ctx = np.array([operating_point(scenario, "train", i) for i in train])
+    cuts = np.unique(np.quantile(train_ctx, [1 / 3, 2 / 3]))
+    train_bucket = buckets(train_ctx, cuts)
+    choice = {}
+    for b in range(len(cuts) + 1):
+        mask = train_bucket == b
+        choice[b] = int(np.argmax(train_scores[:, mask].mean(axis=1))) if mask.any() else len(grid) - 1
+    held_bucket = buckets(np.array([operating_point(scenario, "heldout", i) for i in heldout]), cuts)
+    op_scores = {}
+    for v in set(choice.values()):  # each held-out episode with the vector of its context's bucket
+        if ids := [i for i, b in zip(heldout, held_bucket, strict=True) if choice[b] == v]:
+            op_scores |= dict(zip(ids, runner.fixed(scenario, "heldout", ids, [grid[v]])[0], strict=True))
+    operating = [op_scores[i] for i in heldout]
+    oracle = runner.oracle(scenario, oracle_ids, tuned, config)
+    fixed_on_oracle = [fixed[i] for i in oracle_ids]
+
+    def stats(outcomes: Sequence[Outcome]) -> tuple[float, int, float]:
+        scores = np.array([o.score for o in outcomes])
+        falls = np.array([o.fallen for o in outcomes])
+        return float(scores.mean()), int(falls.sum()), float(scores[~falls].mean()) if (~falls).any() else math.nan
+
+    o_scores, f_scores = np.array([o.score for o in oracle]), np.array([o.score for o in fixed_on_oracle])
+    diff, low, high = paired(o_scores, f_scores)
+    o_falls, f_falls = np.array([o.fallen for o in oracle], float), np.array([o.fallen for o in fixed_on_oracle], float)
+    fall_diff, fall_low, fall_high = paired(f_falls, o_falls)  # falls the oracle avoids, per episode
+    qualifies = bool((diff >= config.min_gain and low > 0) or (
+        f_falls.sum() > 0 and fall_diff >= config.min_fall_cut * f_falls.mean() and fall_low > 0))
+    out: dict[str, Any] = {"n_heldout": config.n_heldout, "n_oracle": len(oracle_ids),
+                           "best_fixed_gains": tuned.as_dict()}
+    for label, outcomes in (("hand_tuned", hand), ("best_fixed", fixed), ("oracle_operating_point", operating)):
+        atr, falls, nonfall = stats(outcomes)
+        out |= {f"atr_{label}": atr, f"falls_{label}": falls, f"nonfall_score_{label}": nonfall,
+                f"speed_rms_{label}": float(np.nanmean([o.speed_rms for o in outcomes]))}
+    atr, falls, nonfall = stats(oracle)
+    out |= {"atr_oracle_per_bound": atr, "falls_oracle_per_bound": falls, "nonfall_score_oracle_per_bound": nonfall,
+            "atr_best_fixed_on_oracle_subset": float(f_scores.mean()),
+            "falls_best_fixed_on_oracle_subset": int(f_falls.sum()),
+            "diff_oracle_per_bound_vs_best_fixed": diff, "diff_oracle_per_bound_vs_best_fixed_ci_low": low,
+            "diff_oracle_per_bound_vs_best_fixed_ci_high": high, "falls_avoided_per_episode": fall_diff,
+            "falls_avoided_ci_low": fall_low, "falls_avoided_ci_high": fall_high, "qualifies": qualifies,
+            "operating_point_cuts": cuts.tolist(),
+            "operating_point_choice": {str(b): grid[v].as_dict() for b, v in choice.items()}}
+    return out
+
+
+def run(config: HeadroomConfig, out_dir: Path, cache: Path | None, workers: int = 0) -> dict[str, Any]:
+    start = time.perf_counter()
+    runner = Runner(workers, cache)
+    results = {}
+    for name in config.scenarios:
+        scenario = SCENARIOS[name]
+        if config.duration_s is not None:
+            scenario = replace(scenario, duration_s=config.duration_s)
+        results[name] = measure(runner, scenario, config)
+        r = results[name]
+        print(f"{name}: hand-tuned {r['atr_hand_tuned']:.1f} ({r['falls_hand_tuned']} falls), best fixed "
+              f"{r['atr_best_fixed']:.1f} ({r['falls_best_fixed']}), per-bound oracle minus best fixed "
+              f"{r['diff_oracle_per_bound_vs_best_fixed']:.1f} [{r['diff_oracle_per_bound_vs_best_fixed_ci_low']:.1f}, "
+              f"{r['diff_oracle_per_bound_vs_best_fixed_ci_high']:.1f}] -> "
+              f"{'qualifies' if r['qualifies'] else 'does not qualify'}", file=sys.stderr, flush=True)
+    summary = {"wall_s": round(time.perf_counter() - start, 1), "config": replace(config).__dict__ | {
+        "scenarios": list(config.scenarios)}, "scenarios": results}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "headroom.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out_dir / "headroom.md").write_text(table(summary) + "\n")
+    return summary
+
+
+def table(summary: dict[str, Any]) -> str:
+    rows = ["| scenario | hand-tuned (falls) | best fixed (falls) | operating-point oracle (falls) | per-bound oracle, "
+            "its subset (falls) | best fixed, same subset (falls) | oracle minus best fixed, paired | qualifies |",
+            "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for name, r in summary["scenarios"].items():
+        rows.append(
+            f"| {name} | {r['atr_hand_tuned']:.1f} ({r['falls_hand_tuned']}) | {r['atr_best_fixed']:.1f} "
+            f"({r['falls_best_fixed']}) | {r['atr_oracle_operating_point']:.1f} ({r['falls_oracle_operating_point']}) "
+            f"| {r['atr_oracle_per_bound']:.1f} ({r['falls_oracle_per_bound']}) | "
+            f"{r['atr_best_fixed_on_oracle_subset']:.1f} ({r['falls_best_fixed_on_oracle_subset']}) | "
+            f"{r['diff_oracle_per_bound_vs_best_fixed']:.1f} [{r['diff_oracle_per_bound_vs_best_fixed_ci_low']:.1f}, "
+            f"{r['diff_oracle_per_bound_vs_best_fixed_ci_high']:.1f}] | {'yes' if r['qualifies'] else 'no'} |")
+    return "\n".join(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hopper headroom", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
+    parser.add_argument("--cache", type=Path, default=Path("results/cache/headroom"))
+    parser.add_argument("--scenarios", help=f"comma-separated, from {', '.join(SCENARIOS)} (default: all)")
+    parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
+    parser.add_argument("--workers", type=int, default=0)
+    parser.add_argument("--n-oracle", type=int)
+    args = parser.parse_args(argv)
+    config = HeadroomConfig.quick() if args.quick else HeadroomConfig()
+    if args.scenarios:
+        unknown = set(args.scenarios.split(",")) - set(SCENARIOS)
+        if unknown:
+            print(f"hopper headroom: unknown scenario(s) {', '.join(sorted(unknown))}; the scenarios are "
+                  f"{', '.join(SCENARIOS)}", file=sys.stderr)
+            return 2
+        config = replace(config, scenarios=tuple(args.scenarios.split(",")))
+    if args.n_oracle is not None:
+        config = replace(config, n_oracle=args.n_oracle)
+    summary = run(config, args.out, args.cache, args.workers)
+    print(table(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,95 @@
+"""The per-bound lookahead oracle: at every decision, try each gain vector of a grid from the saved state and
+keep the one whose next bounds score best; what a gain schedule could win with perfect foresight of a short
+horizon.
+
+At a decision the simulation is snapshotted (:meth:`~hopper_core.robot.sim.HopperSim.snapshot`) with the
+episode's and the controller's Python state; every candidate runs one bound from there, and the ``refine`` best go
+on, holding their gains, to ``horizon`` bounds. A rollout is valued by the reward it earns minus every step a fall
+loses (a fall at the horizon's end must not look as good as landing). The real episode then continues from the
+snapshot with the winner, so it is exactly the winning rollout. Cost per decision: ``len(grid) + refine *
+(horizon - 1)`` bound rollouts.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from hopper_core.control.controller import RaibertController
+from hopper_core.control.gains import Gains
+from hopper_core.robot.initial_conditions import InitialCondition
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import Episode, EpisodeConfig, EpisodeResult, Tick
+
+
+@dataclass
+class _State:
+    """The Python side of a running episode at a decision (the simulation holds the rest)."""
+
+    run: Episode
+    controller: RaibertController
+    tick: Tick
+
+
+def _run_bounds(state: _State, first: Gains, then: Gains, bounds: int) -> float:
+    """Play from a decision: ``first`` for this bound, ``then`` afterwards, until ``bounds`` bounds have ended (or
+    the episode has); returns the reward earned minus the steps a fall cost."""
+    run, controller, tick = state.run, state.controller, state.tick
+    start, ended = run.total, 0
+    while tick is not None:
+        if tick.decision is not None:
+            if ended == bounds:
+                break
+            gains = first if ended == 0 else then
+            controller.set_gains(gains)
+            run.decide(gains)
+            ended += 1
+        if tick.command is not None:
+            controller.set_speed_command(tick.command)
+        run.apply(controller.step(tick.observation)[0])
+        tick = run.next_tick()
+    lost = run.config.max_steps - run.step if run.fallen else 0
+    return run.total - start - lost
+
+
+def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 2, refine: int = 8) -> Gains:
+    """The grid vector that does best from this decision (the simulation and ``state`` are left as they were)."""
+    saved = sim.snapshot()
+    memo = {id(sim): sim}
+
+    def value(first: Gains, bounds: int, then: Gains) -> float:
+        sim.restore(saved)
+        return _run_bounds(copy.deepcopy(state, dict(memo)), first, then, bounds)
+
+    try:
+        values = {gains: value(gains, 1, gains) for gains in grid}  # every candidate for one bound
+        if horizon > 1:  # the most promising go on, holding their gains, for the whole horizon
+            best = sorted(values, key=values.get, reverse=True)[:refine]
+            values = {gains: value(gains, horizon, gains) for gains in best}
+        winner = max(values, key=values.get)
+        sim.restore(saved)
+    finally:
+        sim.forget(saved)
+    return winner
+
+
+def oracle_episode(sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, grid: Sequence[Gains],
+                   horizon: int = 2, refine: int = 8) -> tuple[EpisodeResult, list[Gains]]:
+    """One episode with the oracle's gains at every decision; returns its result and the gains it chose."""
+    run = Episode(sim, ic, config)
+    controller = RaibertController(config.controller)
+    tick = run.next_tick()
+    chosen: list[Gains] = []
+    while tick is not None:
+        if tick.decision is not None:
+            state = _State(run, controller, tick)
+            gains = choose(sim, state, grid, horizon, refine)
+            chosen.append(gains)
+            controller.set_gains(gains)
+            run.decide(gains)
+        if tick.command is not None:
+            controller.set_speed_command(tick.command)
+        run.apply(controller.step(tick.observation)[0])
+        tick = run.next_tick()
+    return run.result(), chosen

@@ -1,0 +1,76 @@
+"""The per-bound lookahead oracle and the headroom pipeline."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import GainsPolicy
+from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import run_episode
+from hopper_core.task.scenarios import SCENARIOS
+from hopper_experiments.headroom import HeadroomConfig, run
+from hopper_experiments.oracle import oracle_episode
+
+GRID = (HAND_TUNED, Gains(0.04, 10.0, 0.05), Gains(0.18, 45.0, 0.7))
+
+
+class Replay(GainsPolicy):
+    """The gains an oracle chose, bound by bound."""
+
+    def __init__(self, gains: list[Gains]) -> None:
+        self.gains = gains
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.gains[bound]
+
+
+def test_the_oracle_s_episode_is_exactly_the_replay_of_the_gains_it_chose():
+    ic, config = SCENARIOS["push"].episode("heldout", 0)
+    config = type(config)(**{**config.__dict__, "max_steps": 300})
+    with HopperSim() as sim:
+        result, chosen = oracle_episode(sim, ic, config, GRID, horizon=2, refine=2)
+        replay = run_episode(ic, Replay(chosen), config, sim=sim)
+    assert len(chosen) == len(result.bounds) and set(chosen) <= set(GRID)
+    assert replay.total_reward == result.total_reward and replay.fallen == result.fallen
+
+
+def test_the_oracle_avoids_the_fall_that_a_fixed_vector_of_its_grid_makes():
+    """A grid with one vector that falls on this start and one that does not: the oracle must not fall."""
+    bad = Gains(0.5, 100.0, 0.0)
+    with HopperSim() as sim:
+        def falls(ic, config, gains: Gains) -> bool:
+            return run_episode(ic, Replay([gains] * 100), config, sim=sim).fallen
+
+        ic, config = next(e for e in SCENARIOS["speed"].episodes("train", 10)
+                          if falls(*e, bad) and not falls(*e, HAND_TUNED))
+        result, chosen = oracle_episode(sim, ic, config, (bad, HAND_TUNED), horizon=2, refine=2)
+    assert not result.fallen and chosen.count(HAND_TUNED) > chosen.count(bad)
+
+
+def test_a_quick_headroom_run_writes_the_summary_a_reader_expects(tmp_path):
+    summary = run(HeadroomConfig.quick(), tmp_path / "out", tmp_path / "cache", workers=2)
+    on_disk = json.loads((tmp_path / "out" / "headroom.json").read_text())
+    assert on_disk["scenarios"].keys() == {"push", "payload"} and on_disk == json.loads(json.dumps(summary))
+    for r in on_disk["scenarios"].values():
+        assert {"n_heldout", "n_oracle", "atr_hand_tuned", "falls_hand_tuned", "atr_best_fixed", "falls_best_fixed",
+                "atr_oracle_operating_point", "atr_oracle_per_bound", "falls_oracle_per_bound",
+                "diff_oracle_per_bound_vs_best_fixed", "diff_oracle_per_bound_vs_best_fixed_ci_low",
+                "diff_oracle_per_bound_vs_best_fixed_ci_high", "qualifies"} <= r.keys()
+        assert r["diff_oracle_per_bound_vs_best_fixed_ci_low"] <= r["diff_oracle_per_bound_vs_best_fixed"] \
+            <= r["diff_oracle_per_bound_vs_best_fixed_ci_high"]
+        assert r["n_oracle"] == 2 and isinstance(r["qualifies"], bool)
+    assert "| push |" in (tmp_path / "out" / "headroom.md").read_text()
+    cached = sorted(p.name for p in (tmp_path / "cache").iterdir())
+    again = run(HeadroomConfig.quick(), tmp_path / "again", tmp_path / "cache", workers=2)
+    assert again["scenarios"] == summary["scenarios"]
+    assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == cached
+    assert again["wall_s"] < summary["wall_s"]  # all from the cache
+
+
+@pytest.mark.parametrize("args", [["--scenarios", "sped"]])
+def test_an_unknown_scenario_is_refused_in_one_line(args, capsys):
+    from hopper_experiments.headroom import main
+
+    assert main(args) == 2 and "unknown scenario(s) sped" in capsys.readouterr().err
