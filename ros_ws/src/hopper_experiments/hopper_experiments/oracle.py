@@ -7,7 +7,8 @@ episode's and the controller's Python state; every candidate runs one bound from
 on, holding their gains, to ``horizon`` bounds. A rollout is valued by the reward it earns minus every step a fall
 loses (a fall at the horizon's end must not look as good as landing). The real episode then continues from the
 snapshot with the winner, so it is exactly the winning rollout. Cost per decision: ``len(grid) + refine *
-(horizon - 1)`` bound rollouts.
+(horizon - 1)`` bound rollouts. ``refine`` below the grid's size saves time but lets the first bound's ranking
+decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on one of them against all 28).
 """
 
 from __future__ import annotations
