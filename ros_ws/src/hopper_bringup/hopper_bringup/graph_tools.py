@@ -276,12 +276,17 @@ class RetriedCall:
 
 
 def call_until_answered(node: Node, spin: Callable[[], None], srv_type: Any, name: str, request: Callable[[], Any],
-                        timeout: float = 60.0, retry_s: float = 3.0) -> Any:
-    """Block (spinning ``spin``) until an idempotent call is answered; returns the response."""
+                        timeout: float = 60.0, retry_s: float = 1.0, gone_is_done: bool = False) -> Any:
+    """Block (spinning ``spin``) until an idempotent call is answered; returns the response.
+
+    ``gone_is_done``: a service that went away after a call reached it counts as answered (None): a simulation
+    that was unpaused, ran its few episodes and exited before its lost answer could be asked for again."""
     call = RetriedCall(node, srv_type, name, request, retry_s)
     deadline = time.monotonic() + timeout
     try:
         while not call.answered():
+            if gone_is_done and call.future is not None and not call.client.service_is_ready():
+                return None
             if time.monotonic() > deadline:
                 raise GraphError(f"timed out after {timeout:g} s waiting for {name}")
             call.step(time.monotonic())
@@ -291,13 +296,15 @@ def call_until_answered(node: Node, spin: Callable[[], None], srv_type: Any, nam
         call.close()
 
 
-def set_paused(node: Node, spin: Callable[[], None], paused: bool, timeout: float = 60.0) -> None:
+def set_paused(node: Node, spin: Callable[[], None], paused: bool, timeout: float = 60.0,
+               gone_is_done: bool = False) -> None:
     """Pause or resume the simulation between ticks (``/hopper_sim/pause``, repeated until answered)."""
     from std_srvs.srv import SetBool
 
     from hopper_ros import interfaces as hi
 
-    call_until_answered(node, spin, SetBool, hi.PAUSE_SERVICE, lambda: SetBool.Request(data=paused), timeout)
+    call_until_answered(node, spin, SetBool, hi.PAUSE_SERVICE, lambda: SetBool.Request(data=paused), timeout,
+                        gone_is_done=gone_is_done)
 
 
 def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
@@ -309,7 +316,7 @@ def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0
         if time.monotonic() > deadline:
             raise GraphError(f"timed out after {timeout:g} s waiting for the graph's publishers")
         spin()
-    set_paused(node, spin, False, max(0.1, deadline - time.monotonic()))
+    set_paused(node, spin, False, max(0.1, deadline - time.monotonic()), gone_is_done=True)
 
 
 class GraphClient:
