@@ -241,9 +241,15 @@ def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transi
         assert not stats  # episode 0 has not ended for the scheduler
         # what both saw: a kill -9 can cut the sim's delivery of its last bound between the two readers
         before = len(bounds)
-        old = [b for b in bounds if b.time_ns in answered]
-        assert len(old) >= 7 and old == bounds[:len(old)]
-        assert set(answered) - {hi.UNTAGGED} == {b.time_ns for b in old}
+        last = max(i for i, b in enumerate(bounds) if b.time_ns in answered)
+        old = bounds[:last + 1]
+        assert len(old) >= 7
+        # the observer knows only its own side of a match: the scheduler's writer may match its reader after the
+        # first answers, and (transient local, reliable) it then gets the latest and all that follow, so at most a
+        # prefix of the answers is missing, never one in the middle
+        tagged = set(answered) - {hi.UNTAGGED}
+        missed = next(i for i, b in enumerate(old) if b.time_ns in tagged)
+        assert missed <= 3 and tagged == {b.time_ns for b in old[missed:]}
 
         restarted = NodeOutput(sim.command, graph.launcher.env)
         try:
