@@ -53,11 +53,11 @@ class HeadroomConfig:
     scenarios: tuple[str, ...] = tuple(SCENARIOS)
     n_heldout: int = 300
     n_oracle: int = 60
-    n_train: int = 40  # training episodes for the operating-point oracle's choice (every grid vector on each)
-    cma_budget: int = 480  # training episodes CMA-ES may spend
-    cma_batch: int = 8  # training episodes per candidate and generation (common random numbers)
+    n_train: int = 24  # training episodes for the operating-point oracle's choice (every grid vector on each)
+    cma_budget: int = 336  # training episodes CMA-ES may spend (8 generations of 7 candidates x 6 episodes)
+    cma_batch: int = 6  # training episodes per candidate and generation (common random numbers)
     horizon: int = 2  # bounds each oracle candidate is played, holding its gains
-    refine: int = len(DESIGNED_GRID) + 1  # candidates (the best after one bound) played over the whole horizon: all
+    refine: int = 8  # candidates (the best after one bound) played over the whole horizon
     min_gain: float = 5.0  # points per 500 steps
     min_fall_cut: float = 0.2  # of the best fixed gains' falls
     seed: int = 0

@@ -177,15 +177,15 @@ class Scenario:
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
-    Scenario("speed", seed=1, command_changes=3, command_speed=(0.0, 1.5), command_heading_deg=(-30.0, 30.0)),
-    Scenario("push", seed=2, pushes=3, push_size=(0.8, 1.6), command_speed=(0.0, 0.5)),
+    Scenario("speed", seed=1, command_changes=4, command_speed=(0.0, 1.2), command_heading_deg=(-45.0, 45.0)),
+    Scenario("push", seed=2, pushes=5, push_size=(0.4, 0.9), command_speed=(0.0, 0.5)),
     Scenario("terrain", seed=3, blocks=4, block_height=(0.02, 0.06), slope_share=0.3, command_speed=(0.4, 0.8)),
-    Scenario("payload", seed=4, payload_kg=(2.0, 8.0), command_speed=(0.0, 0.8), command_heading_deg=(-90.0, 90.0)),
-    Scenario("ground", seed=5, patches=3, patch_friction=(0.15, 0.5), command_speed=(0.3, 0.8)),
-    Scenario("wear", seed=6, wear="spring=0.7,hip_torque=0.4,pitch_bias_deg=-4", wear_level=(0.0, 1.0),
-             command_speed=(0.0, 0.8), command_heading_deg=(-90.0, 90.0)),
+    Scenario("payload", seed=4, payload_kg=(4.0, 10.0), command_speed=(0.3, 1.2), command_heading_deg=(-90.0, 90.0)),
+    Scenario("ground", seed=5, patches=4, patch_friction=(0.08, 0.2), command_speed=(0.6, 1.2)),
+    Scenario("wear", seed=6, wear="spring=0.6,hip_torque=0.3,pitch_bias_deg=-6", wear_level=(0.3, 1.0),
+             command_speed=(0.3, 1.0), command_heading_deg=(-90.0, 90.0)),
 )}
-"""The suite; each a first design, to be measured (``make headroom``) and changed until a schedule can pay."""
+"""The suite, second designs (docs/scenarios.md lists every design tried and its numbers)."""
 
 
 def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
