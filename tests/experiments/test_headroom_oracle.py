@@ -9,10 +9,12 @@ from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import GainsPolicy
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import run_episode
-from hopper_core.task.scenarios import SCENARIOS
+from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.headroom import HeadroomConfig, run
 from hopper_experiments.oracle import oracle_episode
 
+FAST_COMMANDS = Scenario("fast", seed=1, command_changes=3, command_speed=(0.0, 1.5), command_heading_deg=(-30.0, 30.0))
+"""A fixed design (the suite's first speed scenario), so the test's episode does not move with the suite."""
 GRID = (HAND_TUNED, Gains(0.04, 10.0, 0.05), Gains(0.18, 45.0, 0.7))
 
 
@@ -43,7 +45,7 @@ def test_the_oracle_avoids_the_fall_that_a_fixed_vector_of_its_grid_makes():
         def falls(ic, config, gains: Gains) -> bool:
             return run_episode(ic, Replay([gains] * 100), config, sim=sim).fallen
 
-        ic, config = next(e for e in SCENARIOS["speed"].episodes("train", 10)
+        ic, config = next(e for e in FAST_COMMANDS.episodes("train", 10)
                           if falls(*e, bad) and not falls(*e, HAND_TUNED))
         result, chosen = oracle_episode(sim, ic, config, (bad, HAND_TUNED), horizon=2, refine=2)
     assert not result.fallen and chosen.count(HAND_TUNED) > chosen.count(bad)
