@@ -54,7 +54,7 @@ def test_learn_switches_to_online_learning_on_the_training_starts_and_set_wins(t
     extra = _node_args(args)
     assert extra["q_scheduler"] == ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
     assert extra["hopper_sim"] == ["-p", "mode:=lockstep", "-p", "episodes:=3", "-p", "conditions:=train",
-                                   "-p", "conditions:=test"]  # ROS takes the last value: the user's --set
+                                   "-p", "scenario_split:=train", "-p", "conditions:=test"]  # ROS takes the last value: the user's --set
 
 
 def test_learn_expands_the_home_directory(monkeypatch, tmp_path):
@@ -88,8 +88,31 @@ def test_learn_from_an_existing_checkpoint_continues_with_the_next_training_star
     args = argparse.Namespace(mode=None, episodes=None, gui=False, learn=str(checkpoint),
                               set=["hopper_sim.first_condition=0"])
     sim = _node_args(args)["hopper_sim"]
-    assert sim == ["-p", "conditions:=train", "-p", "first_condition:=7", "-p", "first_condition:=0"]  # --set wins
+    assert sim == ["-p", "conditions:=train", "-p", "scenario_split:=train", "-p", "first_condition:=7",
+                   "-p", "first_condition:=0"]  # --set wins
     assert "has begun 7 episodes; training continues from start 7" in capsys.readouterr().out
     (tmp_path / "junk.npz").write_bytes(b"junk")  # unreadable: the scheduler moves it aside and starts over
     assert _node_args(argparse.Namespace(mode=None, episodes=None, gui=False, learn=str(tmp_path / "junk.npz"),
-                                         set=None))["hopper_sim"] == ["-p", "conditions:=train"]
+                                         set=None))["hopper_sim"] == ["-p", "conditions:=train",
+                                                                      "-p", "scenario_split:=train"]
+
+
+def test_scenario_runs_the_scenario_and_in_lockstep_the_controller_pairs_its_commands(tmp_path):
+    from hopper_bringup.cli import scenario_args
+
+    args = argparse.Namespace(mode=None, episodes=None, gui=False, learn=None, set=None, scenario="push")
+    extra = _node_args(args)
+    assert extra["hopper_sim"] == ["-p", "scenario:=push"]
+    assert extra["raibert_controller"] == ["-p", "cmd_vel_mode:=stamped"]
+    assert scenario_args("push", "realtime") == (["-p", "scenario:=push"], [])  # a person's /cmd_vel: latest
+    still = tmp_path / "still.yaml"
+    still.write_text("name: still\npushes: 2\n")  # no speed command: nothing to pair
+    assert scenario_args(str(still), "lockstep") == (["-p", f"scenario:={still}"], [])
+    for bad, says in (("pussh", "unknown scenario 'pussh': the suite has speed, push"),
+                      (str(tmp_path / "none.yaml"), "unknown scenario"),):
+        with pytest.raises(ConfigError, match=says):
+            scenario_args(bad, "lockstep")
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("name: typo\npushs: 2\n")
+    with pytest.raises(ConfigError, match="unknown scenario key.*pushs"):
+        scenario_args(str(typo), "lockstep")

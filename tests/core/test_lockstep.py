@@ -79,19 +79,19 @@ def test_the_simulation_waits_for_gains_only_in_lockstep_when_asked_and_with_a_s
 
 
 def test_state_halves_pair_by_stamp_in_order_and_unmatched_halves_are_bounded():
-    pairs: StatePairs[str, str] = StatePairs(limit=3)
+    pairs: StatePairs[str, str, str] = StatePairs(limit=3)
     pairs.add_joints(2, "j2")
     pairs.add_odom(1, "o1")
     assert list(pairs.ready()) == []
     pairs.add_joints(1, "j1")
     pairs.add_odom(2, "o2")
-    assert list(pairs.ready()) == [(1, "j1", "o1"), (2, "j2", "o2")]
+    assert list(pairs.ready()) == [(1, "j1", "o1", None), (2, "j2", "o2", None)]
     assert list(pairs.ready()) == []  # taken out as they were yielded
     for stamp in range(10, 16):  # odometry whose joint states never come
         pairs.add_odom(stamp, f"o{stamp}")
     pairs.add_joints(15, "j15")
     pairs.add_joints(10, "j10")  # its twin was dropped: only the newest 3 halves are kept
-    assert list(pairs.ready()) == [(15, "j15", "o15")]
+    assert list(pairs.ready()) == [(15, "j15", "o15", None)]
 
 
 def test_a_bound_s_first_tick_is_held_until_its_gains_arrive_or_its_wait_times_out():
@@ -105,3 +105,16 @@ def test_a_bound_s_first_tick_is_held_until_its_gains_arrive_or_its_wait_times_o
     assert wait.held is None
     wait.hold(2 * TICK, "obs2", now=2.0, timeout_s=0.5)
     assert wait.release(2.5, arrived.__contains__) == (2 * TICK, "obs2", False)  # timed out: current gains kept
+
+
+def test_with_needs_command_a_tick_waits_for_the_speed_command_stamped_for_it():
+    pairs: StatePairs[str, str, str] = StatePairs(needs_command=True)
+    pairs.add_joints(1, "j1")
+    pairs.add_odom(1, "o1")
+    assert list(pairs.ready()) == []  # the state is in, its command not yet
+    pairs.add_command(2, "c2")  # a command for a later tick does not answer this one
+    assert list(pairs.ready()) == []
+    pairs.add_command(1, "c1")
+    pairs.add_joints(2, "j2")
+    pairs.add_odom(2, "o2")
+    assert list(pairs.ready()) == [(1, "j1", "o1", "c1"), (2, "j2", "o2", "c2")]

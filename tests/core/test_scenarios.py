@@ -8,7 +8,7 @@ import yaml
 from hopper_core.control.policy import FixedGainsPolicy
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import run_episode
-from hopper_core.task.scenarios import HELDOUT_STARTS, SCENARIOS, Scenario
+from hopper_core.task.scenarios import HELDOUT_STARTS, SCENARIOS, Scenario, with_changes
 
 
 def test_an_episode_is_drawn_from_its_split_and_index_alone():
@@ -53,3 +53,26 @@ def test_a_scenario_round_trips_through_yaml_and_bad_values_are_named():
         Scenario("x", command_speed=(0.0, 3.0))
     with pytest.raises(ValueError, match="unknown wear"):
         Scenario("x", wear="sprng=0.5")
+
+
+def test_a_scenario_loads_by_name_or_from_a_yaml_file_and_bad_ones_are_named(tmp_path):
+    from hopper_core.task.scenarios import load_scenario
+
+    assert load_scenario("push") is SCENARIOS["push"]
+    variant = with_changes(SCENARIOS["speed"], name="faster", command_speed=(1.0, 2.0))
+    path = tmp_path / "faster.yaml"
+    path.write_text(yaml.safe_dump(variant.to_dict()))
+    assert load_scenario(str(path)) == variant
+    assert load_scenario(str(path)).episode("heldout", 3)[0] == variant.episode("heldout", 3)[0]
+    unnamed = tmp_path / "mine.yaml"
+    unnamed.write_text("pushes: 2\n")
+    assert load_scenario(str(unnamed)).name == "mine" and not load_scenario(str(unnamed)).has_command
+    for text, says in (("sped", "unknown scenario 'sped'"), (str(tmp_path / "no.yaml"), "unknown scenario")):
+        with pytest.raises(ValueError, match=says):
+            load_scenario(text)
+    for content, says in (("- 1\n- 2\n", "expected a mapping"), ("pushes: [1\n", "scenario file"),
+                          ("pushes: -1\n", "counts >= 0")):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(content)
+        with pytest.raises(ValueError, match=says):
+            load_scenario(str(bad))

@@ -189,3 +189,31 @@ def test_vector_env_random_agent():
         envs.close()
     assert finished and len(finished) == ends, "no episode ended in 30 bounds"
     assert all(-100.0 < r <= 500.0 for r in finished)
+
+
+def test_a_scenario_episode_in_the_env_is_the_in_process_one_with_the_operating_point_observed():
+    from hopper_core.task.scenarios import SCENARIOS
+
+    scenario = SCENARIOS["speed"]
+    env = HopperGainEnv(scenario="speed")
+    try:
+        assert env.observation_space.shape == (8,)
+        observations, rewards, (terminated, truncated, info) = run(
+            env, lambda i: HAND_TUNED.as_array(), options={"split": "heldout", "episode": 4})
+        ic, config = scenario.episode("heldout", 4)
+        expected = run_episode(ic, FixedGainsPolicy(HAND_TUNED), config)
+        assert rewards.sum() == pytest.approx(expected.total_reward, abs=1e-9)
+        assert info["steps"] == expected.steps == (scenario.steps if not expected.fallen else info["steps"])
+        np.testing.assert_array_equal(observations[:-1, :6], [b.state for b in expected.bounds])
+        times = [b.start_time for b in expected.bounds]
+        np.testing.assert_array_equal(observations[:-1, 6:], [config.command.at(t) for t in times])
+        assert len({tuple(o) for o in observations[:, 6:]}) > 2  # the command changes within the episode
+        first, _ = env.reset(seed=3)  # a random training episode, drawn from the seed
+        again, _ = env.reset(seed=3)
+        np.testing.assert_array_equal(first, again)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="not both"):
+        HopperGainEnv(scenario="speed", config=config)
+    with pytest.raises(ValueError, match="unknown scenario 'sped'"):
+        HopperGainEnv(scenario="sped")

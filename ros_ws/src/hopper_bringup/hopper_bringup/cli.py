@@ -74,12 +74,31 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         sim += ["-p", "gui:=true"]
     if getattr(args, "learn", None) is not None:  # online learning on the training starts, checkpointed
         checkpoint = Path(args.learn).expanduser().absolute()
-        sim += ["-p", "conditions:=train", *_continued_starts(checkpoint)]
+        sim += ["-p", "conditions:=train", "-p", "scenario_split:=train", *_continued_starts(checkpoint)]
         scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
+    if getattr(args, "scenario", None):
+        sim_extra, controller_extra = scenario_args(args.scenario, getattr(args, "mode", None) or "lockstep")
+        sim += sim_extra
+        controller += controller_extra
     for text in getattr(args, "set", None) or []:
         node, name, value = parameter_override(text)
         extra[node] += ["-p", f"{name}:={value}"]
     return extra
+
+
+def scenario_args(name: str, mode: str) -> tuple[list[str], list[str]]:
+    """The simulation's and the controller's overrides that run a scenario (checked here, in one line): in
+    lockstep the controller pairs the simulation's stamped /cmd_vel with each tick (the in-process trajectory);
+    in realtime it takes each command from the next tick on."""
+    from hopper_core.task.scenarios import SCENARIOS, load_scenario
+
+    try:
+        scenario = load_scenario(name)
+    except ValueError as exc:
+        raise ConfigError(f"--scenario: {exc}") from None
+    value = name if name in SCENARIOS else str(Path(name).expanduser().absolute())
+    stamped = scenario.has_command and mode == "lockstep"
+    return ["-p", f"scenario:={value}"], (["-p", "cmd_vel_mode:=stamped"] if stamped else [])
 
 
 def _continued_starts(checkpoint: Path) -> list[str]:
@@ -109,6 +128,11 @@ def _add_overrides(parser: argparse.ArgumentParser, learn_const: str = LAUNCH_CH
     parser.add_argument("--learn", nargs="?", const=learn_const, metavar="CHECKPOINT",
                         help="learn online (scheduler policy learning, simulation on the training starts), "
                         f"checkpointing to CHECKPOINT (default {learn_default}; resumed if it exists)")
+    parser.add_argument("--scenario", metavar="NAME",
+                        help="run a scenario's episodes (speed, push, terrain, payload, ground, wear, or a YAML file "
+                        "of one): the simulation draws them and sends its speed commands on /cmd_vel, which the "
+                        "controller pairs with each tick in lockstep (its held-out episodes; with --learn its training"
+                        " ones)")
     parser.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                         help="set one node parameter for this run, e.g. q_scheduler.epsilon=0.1 (repeatable)")
 
@@ -203,7 +227,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     keep_dds_on_this_host()
     bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
     node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, set=args.set,
-                                              learn=demo_checkpoint(args.learn, bag.parent)))
+                                              learn=demo_checkpoint(args.learn, bag.parent), scenario=args.scenario))
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused by the recorder once all listen
     config = _config(args)
     launcher = Launcher(config, node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
@@ -211,8 +235,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     lines: list[str] = []
     finished = threading.Event()
     header = (f"{'ep':>3} {'hop':>4} {'t_end':>6} {'xdot':>7} {'ydot':>7} {'pitch':>7} {'roll':>7}"
-              f" {'k_foot':>7} {'kp_att':>7} {'kd_att':>7} {'reward':>7}")
-    print(f"Launching the graph headless (lockstep, {args.episodes} episode(s) of the test set); "
+              f" {'k_foot':>7} {'kp_att':>7} {'kd_att':>7} {'reward':>7}" + (f" {'cmd_vx':>7} {'cmd_vy':>7}"
+                                                                             if args.scenario else ""))
+    episodes = f"scenario {args.scenario}" if args.scenario else "the test set"
+    print(f"Launching the graph headless (lockstep, {args.episodes} episode(s) of {episodes}); "
           f"showing {args.hops} hops from /hopper/bound")
     print(header)
 
@@ -225,6 +251,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 line = (f"{bound.episode:>3} {bound.bound - 1:>4} {bound.time_ns * 1e-9:>6.2f} {s[0]:>7.3f} "
                         f"{s[1]:>7.3f} {math.degrees(s[2]):>7.2f} {math.degrees(s[3]):>7.2f} {bound.gains.k_foot:>7.3f}"
                         f" {bound.gains.kp_att:>7.2f} {bound.gains.kd_att:>7.3f} {bound.reward:>7.2f}"
+                        + (f" {bound.command[0]:>7.3f} {bound.command[1]:>7.3f}" if args.scenario else "")
                         + ("  FELL" if bound.fallen else "") + ("  (episode end)" if bound.done else ""))
                 lines.append(line)
                 print(line, flush=True)

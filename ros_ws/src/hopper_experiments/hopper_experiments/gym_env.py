@@ -9,7 +9,9 @@ same :class:`~hopper_core.task.episode.Episode` tick driver and
 so fixed gains score here exactly what they score there.
 
 An episode is ~10 bounds. ``terminated`` means the robot fell; ``truncated`` means the 500 reward steps
-(5 s) ran out. Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_experiments.gym_env:
+(5 s) ran out. With a ``scenario`` (:mod:`hopper_core.task.scenarios`, by name or as a value) each episode is one
+of the scenario's (its start, speed commands, pushes, terrain, payload, wear, length and tracking reward), and the
+observation gains the operating point, the speed command in force (``cmd_vx``, ``cmd_vy``, m/s). Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_experiments.gym_env:
 HopperGain-v0")`` imports it for you.
 """
 
@@ -26,7 +28,8 @@ from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
 from hopper_core.control.policy import STATE_NAMES, BoundRecord, scheduler_state
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, InitialCondition, sample_initial_conditions
 from hopper_core.robot.sim import HopperSim
-from hopper_core.task.episode import Episode, EpisodeConfig, Tick
+from hopper_core.task.episode import Decision, Episode, EpisodeConfig, Tick
+from hopper_core.task.scenarios import Scenario, Split, load_scenario
 
 ENV_ID = "HopperGain-v0"
 
@@ -49,14 +52,21 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
 
     ``reset`` draws the release from the training distribution (tilt, drop height and a sideways throw
     of sd :data:`SET_SPEED_SD`), seeded from the env's ``np_random``; ``options={"initial_condition": ic}``
-    forces one. ``info`` carries the bound index, its reward steps and duration, the episode's reward
+    forces one. With a ``scenario``, ``reset`` runs its episode ``options["episode"]`` of ``options["split"]``
+    (default: a random training episode, drawn from ``np_random``; ``split`` sets the default split).
+    ``info`` carries the bound index, its reward steps and duration, the episode's reward
     steps so far, the fall flag, the simulated time and the gains applied (after clipping).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}  # headless: no rendering
 
     def __init__(self, action_type: Literal["box", "discrete"] = "box", candidates: np.ndarray | None = None,
-                 config: EpisodeConfig | None = None) -> None:
+                 config: EpisodeConfig | None = None, scenario: Scenario | str | None = None,
+                 split: Split = "train") -> None:
+        if scenario is not None and config is not None:
+            raise ValueError("give a config or a scenario (which makes each episode's config), not both")
+        self.scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
+        self.split: Split = split
         self.config = config if config is not None else EpisodeConfig()
         low, high = gain_bounds()
         if action_type == "box":
@@ -75,7 +85,8 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
         else:
             raise ValueError(f"action_type must be 'box' or 'discrete', got {action_type!r}")
         self.action_type = action_type
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(STATE_NAMES),), dtype=np.float64)
+        size = len(STATE_NAMES) + (2 if self.scenario is not None else 0)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
         self.sim: HopperSim | None = HopperSim(self.config.robot)
         self.episode: Episode | None = None  # the running episode (its result() once it is over)
         self._controller = RaibertController(self.config.controller)
@@ -92,18 +103,30 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
         super().reset(seed=seed)
         if self.sim is None:
             raise RuntimeError("the environment is closed")
-        ic = (options or {}).get("initial_condition")
-        if ic is None:
+        options = options or {}
+        config = self.config
+        ic = options.get("initial_condition")
+        if self.scenario is not None and ic is None:
+            index = options.get("episode")
+            index = int(self.np_random.integers(2**31)) if index is None else int(index)
+            ic, config = self.scenario.episode(options.get("split", self.split), index)
+        elif ic is None:
             ic_seed = int(self.np_random.integers(2**63))
             ic = sample_initial_conditions(1, ic_seed, speed_sd=SET_SPEED_SD)[0]
         elif not isinstance(ic, InitialCondition):
             raise TypeError(f"options['initial_condition'] must be an InitialCondition, got {type(ic).__name__}")
-        self.episode = Episode(self.sim, ic, self.config)
-        self._controller = RaibertController(self.config.controller)  # fresh gait history, as run_episode
+        self.episode = Episode(self.sim, ic, config)
+        self._controller = RaibertController(config.controller)  # fresh gait history, as run_episode
         self._tick = self.episode.next_tick()
         assert self._tick is not None and self._tick.decision is not None  # the release is bound 0's decision
-        return self._tick.decision.state.copy(), {"bound": 0, "steps": 0, "time": self.sim.time,
-                                                  "initial_condition": ic}
+        return self._observe(self._tick.decision), {"bound": 0, "steps": 0, "time": self.sim.time,
+                                                    "initial_condition": ic}
+
+    def _observe(self, decision: Decision) -> np.ndarray:
+        """The decision's state, with the operating point when a scenario runs."""
+        if self.scenario is None:
+            return decision.state.copy()
+        return np.concatenate([decision.state, decision.command])
 
     def step(self, action: np.ndarray | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Run one bound with the gains of ``action``: from this decision up to the next, a fall, or the end."""
@@ -122,12 +145,13 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
             tick = run.next_tick()
             if tick is None:
                 record = run.final
-                obs = scheduler_state(sim.observe())
+                obs = self._observe(Decision(record.index + 1, scheduler_state(sim.observe()), sim.time_ns,
+                                             run.operating_point))
                 break
             if tick.closed is not None:
                 record = tick.closed
             if tick.decision is not None:
-                obs = tick.decision.state.copy()
+                obs = self._observe(tick.decision)
                 break
         assert record is not None
         self._tick = tick

@@ -19,12 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from hopper_core.control.command import MAX_SPEED
 from hopper_core.control.gains import GAIN_NAMES, Gains
 from hopper_core.control.policy import BoundRecord, scheduler_state
 from hopper_core.control.schedule import UNTAGGED
@@ -47,6 +49,7 @@ BOUND_TOPIC = "/hopper/bound"
 SCHEDULER_STATS_TOPIC = "/hopper/scheduler/stats"
 Q_VALUES_TOPIC = "/hopper/scheduler/q_values"
 DIAGNOSTICS_TOPIC = "/diagnostics"
+CMD_VEL_TOPIC = "/cmd_vel"
 PUSH_TOPIC = f"/{SIM_NODE}/push"
 IMPULSE_TOPIC = f"/{SIM_NODE}/impulse"
 RESET_SERVICE = f"/{SIM_NODE}/reset"
@@ -85,6 +88,9 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10)
 PUSH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 """/hopper_sim/push and /hopper_sim/impulse (geometry_msgs/Vector3): a person's push, acting at the next tick."""
+CMD_VEL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""/cmd_vel (geometry_msgs/TwistStamped): the speed command; in lockstep with a scenario, one per tick."""
 Q_VALUES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 """/hopper/scheduler/q_values: one per decision of a learning scheduler."""
@@ -103,14 +109,16 @@ def qos_serving(offered: Sequence[QoSProfile], depth: int = 100) -> QoSProfile:
 BOUND_FIELDS = (
     "episode", "bound", "time_ns",
     "xdot", "ydot", "theta_body", "phi_body", "theta_hip", "phi_hip",
-    "reward", "steps", "k_foot", "kp_att", "kd_att", "fallen", "done",
+    "reward", "steps", "k_foot", "kp_att", "kd_att", "fallen", "done", "cmd_vx", "cmd_vy",
 )
 """/hopper/bound, one message at each decision and at the end of each episode.
 
 ``bound`` is the index of the bound starting now, ``time_ns`` its start (ns of simulated time), the six state
 values are the decision state. ``reward`` (sum of step rewards), ``steps`` (reward steps), the gains and
 ``fallen`` describe the bound that just ended (bound - 1; zeros and the gains in force for bound 0).
-``done`` = 1 marks the end of the episode: no bound starts, the state is the final one.
+``done`` = 1 marks the end of the episode: no bound starts, the state is the final one. ``cmd_vx``, ``cmd_vy``
+are the operating point: the speed command in force at the decision (m/s along odom x and y), which a schedule
+may key on; the report's 6-D state stays as it was.
 """
 
 
@@ -199,6 +207,41 @@ def command_stamp(msg: Float64MultiArray) -> int | None:
         return None
     stamp = float(msg.data[0])
     return int(stamp) if math.isfinite(stamp) and stamp >= 0 and stamp == math.floor(stamp) else None
+
+
+# --- speed commands ---
+CMD_VEL_FRAMES = (ODOM_FRAME, BASE_FRAME, "")
+"""Frames a /cmd_vel may be given in: odom (world x, y) or base_link (the body's heading; empty means base_link,
+as for a mobile base's cmd_vel)."""
+
+
+def speed_command_to_msg(velocity: tuple[float, float], ns: int) -> TwistStamped:
+    """A speed command along odom x and y, stamped with the tick it is for (what the simulation sends in
+    lockstep)."""
+    msg = TwistStamped()
+    msg.header.stamp = stamp_of(ns)
+    msg.header.frame_id = ODOM_FRAME
+    msg.twist.linear.x, msg.twist.linear.y = float(velocity[0]), float(velocity[1])
+    return msg
+
+
+def msg_to_speed_command(msg: TwistStamped, yaw: float) -> tuple[int, tuple[float, float]]:
+    """The stamp and the commanded (vx, vy) along odom x and y of a /cmd_vel (a base_link one turned by the
+    body's ``yaw``, rad). Only linear x and y count: the hopper has no yaw actuator and hops at its own height.
+    Raises :class:`LayoutError` naming the problem."""
+    frame = msg.header.frame_id
+    if frame not in CMD_VEL_FRAMES:
+        raise LayoutError(f"frame_id must be {ODOM_FRAME!r} or {BASE_FRAME!r} (or empty: {BASE_FRAME}), "
+                          f"got {frame!r}")
+    vx, vy = float(msg.twist.linear.x), float(msg.twist.linear.y)
+    if not (math.isfinite(vx) and math.isfinite(vy)):
+        raise LayoutError(f"non-finite speed command ({vx}, {vy})")
+    if math.hypot(vx, vy) > MAX_SPEED:
+        raise LayoutError(f"a speed command is at most {MAX_SPEED} m/s, got {math.hypot(vx, vy):.3g} m/s")
+    if frame != ODOM_FRAME:
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = c * vx - s * vy, s * vx + c * vy
+    return ns_of(msg.header.stamp), (vx, vy)
 
 
 # --- diagnostics ---
@@ -291,6 +334,7 @@ class BoundMessage:
     gains: Gains
     fallen: bool
     done: bool
+    command: tuple[float, float] = (0.0, 0.0)  # the operating point at the decision (see BOUND_FIELDS)
 
     @classmethod
     def at_decision(cls, episode: int, decision: Decision, closed: BoundRecord | None, in_force: Gains
@@ -298,7 +342,7 @@ class BoundMessage:
         """The message of a decision: the bound starting now and what the bound before it (if any) earned."""
         return cls(episode=episode, bound=decision.bound, time_ns=decision.time_ns, state=decision.state,
                    reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
-                   gains=closed.gains if closed else in_force, fallen=False, done=False)
+                   gains=closed.gains if closed else in_force, fallen=False, done=False, command=decision.command)
 
     @classmethod
     def at_end(cls, episode: int, run: Episode) -> BoundMessage:
@@ -306,18 +350,19 @@ class BoundMessage:
         final = run.final
         return cls(episode=episode, bound=len(run.tracker.records), time_ns=run.sim.time_ns,
                    state=scheduler_state(run.sim.observe()), reward=final.reward, steps=final.steps,
-                   gains=final.gains, fallen=run.fallen, done=True)
+                   gains=final.gains, fallen=run.fallen, done=True, command=run.operating_point)
 
     def to_msg(self) -> Float64MultiArray:
         values = [self.episode, self.bound, self.time_ns, *self.state, self.reward, self.steps,
-                  *self.gains.as_array(), float(self.fallen), float(self.done)]
+                  *self.gains.as_array(), float(self.fallen), float(self.done), *self.command]
         return labelled_vector(BOUND_FIELDS, values)
 
     @classmethod
     def from_msg(cls, msg: Float64MultiArray) -> BoundMessage:
         _, v = read_labelled_vector(msg, BOUND_FIELDS, stamped=False)
         return cls(episode=int(v[0]), bound=int(v[1]), time_ns=int(v[2]), state=v[3:9].copy(), reward=float(v[9]),
-                   steps=int(v[10]), gains=Gains.from_array(v[11:14]), fallen=bool(v[14]), done=bool(v[15]))
+                   steps=int(v[10]), gains=Gains.from_array(v[11:14]), fallen=bool(v[14]), done=bool(v[15]),
+                   command=(float(v[16]), float(v[17])))
 
 
 # --- learning statistics ---

@@ -15,6 +15,7 @@ from hopper_core.robot.pushes import PUSH_KINDS, PushConfig, parse_pushes
 from hopper_core.robot.sim import RUNTIME_PARAMS, URDF_FIELDS
 from hopper_core.task.episode import EpisodeConfig
 from hopper_core.task.lockstep import MODES
+from hopper_core.task.scenarios import SPLITS, Scenario, load_scenario
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec
 
@@ -58,6 +59,12 @@ PARAMS = [
     ParamSpec("random_push_from_s", 0.5, "random pushes fall between this time after release ...", 0.0, 1e6),
     ParamSpec("random_push_to_s", 4.5, "... and this one, s", 0.0, 1e6),
     ParamSpec("push_seed", 0, "random pushes: seed (condition index e draws from (push_seed, e))", 0, 2**31 - 1),
+    ParamSpec("scenario", "", "run a scenario's episodes (hopper_core.task.scenarios: speed, push, terrain, payload, "
+              "ground, wear; or a YAML file of one): its starts, speed command profile (sent on /cmd_vel), pushes, "
+              "terrain, payload, wear and length replace conditions, pushes, the wear parameters and max_steps; "
+              "'' = none", read_only=True),
+    ParamSpec("scenario_split", "heldout", "scenario: which of its episode sets (episode e is its episode "
+              "first_condition + e)", choices=SPLITS),
     ParamSpec("gui", False, "open the PyBullet GUI (needs a display)", read_only=True),
     ParamSpec("joints", list(JOINT_NAMES), "order of the values in /hopper/joint_commands", read_only=True),
 ]
@@ -135,9 +142,15 @@ def fixed_start(values: dict[str, Any]) -> InitialCondition:
                             vx=values["ic_vx"], vy=values["ic_vy"])
 
 
+def scenario(values: dict[str, Any]) -> Scenario | None:
+    """The scenario to run, or None (raises ValueError naming the problem)."""
+    return load_scenario(values["scenario"]) if values["scenario"] else None
+
+
 def check(values: dict[str, Any]) -> str | None:
     """Why a whole set of values cannot work together (None: it can)."""
     try:
+        scenario(values)
         episode_config(values)
         push_config(values)
         fixed_start(values)

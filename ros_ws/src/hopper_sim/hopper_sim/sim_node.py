@@ -16,7 +16,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Vector3
+from geometry_msgs.msg import TwistStamped, Vector3
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -57,6 +57,7 @@ class SimNode(Node):
         prefer_sim_time(self)
         self.values = v = declare_parameters(self, p.PARAMS, p.check)
         self.config = p.episode_config(v)  # the worn robot: each Episode puts config.robot into the sim
+        self.scenario = p.scenario(v)
         try:
             self.sim = HopperSim(self.config.robot, gui=v["gui"])
         except RuntimeError as exc:  # no display for the GUI: one line and exit code 2 (see run_node)
@@ -76,6 +77,7 @@ class SimNode(Node):
         self.odom_pub = self.create_publisher(Odometry, hi.ODOM_TOPIC, hi.STATE_QOS)
         self.bound_pub = self.create_publisher(Float64MultiArray, hi.BOUND_TOPIC, hi.BOUND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, hi.DIAGNOSTICS_TOPIC, hi.DIAGNOSTICS_QOS)
+        self.cmd_vel_pub = self.create_publisher(TwistStamped, hi.CMD_VEL_TOPIC, hi.CMD_VEL_QOS)
         for topic, kind in ((hi.PUSH_TOPIC, "velocity"), (hi.IMPULSE_TOPIC, "impulse")):
             self.create_subscription(Vector3, topic, lambda msg, kind=kind: self._on_push(msg, kind), hi.PUSH_QOS)
         self.commands_sub = self.create_subscription(Float64MultiArray, hi.JOINT_COMMANDS_TOPIC, self._on_command,
@@ -181,16 +183,23 @@ class SimNode(Node):
     def _run_episode(self, executor: SingleThreadedExecutor, episode: int) -> None:
         v = self.values
         index = v["first_condition"] + episode
-        ic = self.starts(v["conditions"], index, v["seed"], p.fixed_start(v))
-        pushes = p.push_config(v).for_episode(index)
-        run = self._run = Episode(self.sim, ic, dataclasses.replace(self.config, pushes=pushes))
+        if self.scenario is not None:  # all of the episode from the scenario, at this node's control rate
+            ic, config = self.scenario.episode(v["scenario_split"], index)
+            config = dataclasses.replace(config, control_rate_hz=self.config.control_rate_hz)
+        else:
+            ic = self.starts(v["conditions"], index, v["seed"], p.fixed_start(v))
+            config = dataclasses.replace(self.config, pushes=p.push_config(v).for_episode(index))
+        pushes = config.pushes
+        run = self._run = Episode(self.sim, ic, config)
         self.schedule.restart(0)
         self.wait.mode = v["mode"]  # a mode set on the running node acts from the next episode
         self.wait.new_episode()
         self._reset_requested = False
         period = 1.0 / self.config.control_rate_hz
         tick_start = time.monotonic()
-        self.get_logger().info(f"episode {episode}: {ic}"
+        self.get_logger().info(f"episode {episode}: "
+                               + (f"{self.scenario.name} {v['scenario_split']} {index}, " if self.scenario else "")
+                               + f"{ic}"
                                + (f"; pushes {format_pushes(pushes)} ({pushes[0].kind})" if pushes else ""))
         while (tick := run.next_tick()) is not None:
             check_stop()  # also when realtime falls behind and no wait below blocks
@@ -199,6 +208,8 @@ class SimNode(Node):
             self.schedule.advance(tick.time_ns)
             if tick.decision is not None:
                 self._decide(executor, run, tick, episode)
+            if tick.command is not None:  # the scenario's speed command, stamped for the tick it is for
+                self.cmd_vel_pub.publish(hi.speed_command_to_msg(tick.command, tick.time_ns))
             joints, odom = hi.observation_to_msgs(tick.observation, tick.time_ns)
             self.joints_pub.publish(joints)
             self.odom_pub.publish(odom)

@@ -1,6 +1,8 @@
 """raibert_controller_node: the Raibert law of hopper_core on ROS topics.
 
-Subscribes /joint_states and /hopper/odom (paired by stamp), /hopper/gains; publishes one
+Subscribes /joint_states and /hopper/odom (paired by stamp), /hopper/gains and /cmd_vel (the speed command,
+geometry_msgs/TwistStamped: applied from the next tick, or with ``cmd_vel_mode: stamped`` paired with the
+state of its stamp, as the simulation sends a scenario's profile in lockstep); publishes one
 /hopper/joint_commands message per state, stamped with the tick it answers. At the start of a bound (a
 liftoff its phase detector sees, or t = 0 of an episode) it waits for the scheduler's gains tagged with that
 time, up to ``gains_timeout_s`` of wall time, so the graph runs the same trajectory as the in-process runner.
@@ -13,6 +15,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -48,7 +51,9 @@ class ControllerNode(Node):
         self.controller = RaibertController(p.controller_params(self.values), p.gains(self.values))
         self.schedule = GainSchedule(self.controller.gains)
         self.log = RateLimitedLog(self.get_logger())
-        self.pairs: StatePairs[JointState, Odometry] = StatePairs()
+        self.pairs: StatePairs[JointState, Odometry, TwistStamped] = StatePairs(
+            needs_command=self.values["cmd_vel_mode"] == "stamped")
+        self._yaw = 0.0  # of the last state: turns a base_link /cmd_vel into odom
         self.gains_wait: GainsWait[Observation] = GainsWait()  # a bound's first tick, held for its gains
         self._last_ns: int | None = None
         self._last_answer: Float64MultiArray | None = None
@@ -58,6 +63,7 @@ class ControllerNode(Node):
             self.create_subscription(JointState, hi.JOINT_STATES_TOPIC, self._on_joints, hi.STATE_QOS),
             self.create_subscription(Odometry, hi.ODOM_TOPIC, self._on_odom, hi.STATE_QOS),
             self.create_subscription(Float64MultiArray, hi.GAINS_TOPIC, self._on_gains, hi.GAINS_SUBSCRIPTION_QOS),
+            self.create_subscription(TwistStamped, hi.CMD_VEL_TOPIC, self._on_cmd_vel, hi.CMD_VEL_QOS),
         ])
         self.get_logger().info(f"ready; gains {self.controller.gains}; waiting for /joint_states")
 
@@ -90,6 +96,24 @@ class ControllerNode(Node):
             self._apply_gains(gains)
         self._check_wait()
 
+    def _on_cmd_vel(self, msg: TwistStamped) -> None:
+        if self.pairs.needs_command:
+            self.pairs.add_command(hi.ns_of(msg.header.stamp), msg)
+            self._pair()
+            return
+        velocity = self._speed_command(msg, self._yaw)
+        if velocity is not None and tuple(self.controller.desired_velocity) != velocity:
+            self.controller.set_speed_command(velocity)
+            self.get_logger().info(f"speed command ({velocity[0]:.3f}, {velocity[1]:.3f}) m/s along odom x, y")
+
+    def _speed_command(self, msg: TwistStamped, yaw: float) -> tuple[float, float] | None:
+        try:
+            return hi.msg_to_speed_command(msg, yaw)[1]
+        except ValueError as exc:
+            self.log.warn("bad cmd_vel", f"ignored a {hi.CMD_VEL_TOPIC} message: {exc}; keeping "
+                                         f"{tuple(self.controller.desired_velocity.tolist())}")
+            return None
+
     def _on_joints(self, msg: JointState) -> None:
         self.pairs.add_joints(hi.ns_of(msg.header.stamp), msg)
         self._pair()
@@ -102,12 +126,15 @@ class ControllerNode(Node):
         """Answer every complete state in stamp order, until a tick is held for its bound's gains."""
         if self.gains_wait.held is not None:
             return
-        for ns, joints, odom in self.pairs.ready():
+        for ns, joints, odom, cmd_vel in self.pairs.ready():
             try:
                 obs = hi.msgs_to_observation(joints, odom)
             except ValueError as exc:
                 self.log.warn("bad state", f"ignored a state at {ns} ns: {exc}")
                 continue
+            self._yaw = obs.roll_pitch_yaw[2]
+            if cmd_vel is not None and (velocity := self._speed_command(cmd_vel, self._yaw)) is not None:
+                self.controller.set_speed_command(velocity)  # the tick's own command, as in-process
             self._start_tick(ns, obs)
             if self.gains_wait.held is not None:
                 break

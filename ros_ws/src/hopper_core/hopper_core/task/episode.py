@@ -166,6 +166,7 @@ class Decision:
     bound: int
     state: np.ndarray  # 6-D scheduler state, from the measured observation
     time_ns: int  # simulated time of the decision
+    command: tuple[float, float] = (0.0, 0.0)  # the operating point: the speed command in force, m/s (odom x, y)
 
 
 @dataclass(frozen=True)
@@ -217,14 +218,23 @@ class Episode:
             self.command = self.config.command.at(true_obs.time)
         if not self._released:
             self._released = True
-            self._pending = Decision(0, scheduler_state(measured), sim.time_ns)
+            self._pending = Decision(0, scheduler_state(measured), sim.time_ns, self.operating_point)
             self._true = true_obs
             return Tick(sim.time_ns, measured, self._pending, None, self.command)
         if LIFTOFF in tracker.update(true_obs):
             closed = tracker.close(true_obs.time, fallen=False, complete=True)
-            self._pending = Decision(len(tracker.records), scheduler_state(measured), sim.time_ns)
+            self._pending = Decision(len(tracker.records), scheduler_state(measured), sim.time_ns,
+                                     self.operating_point)
             self._true = true_obs
         return Tick(sim.time_ns, measured, self._pending, closed, self.command)
+
+    @property
+    def operating_point(self) -> tuple[float, float]:
+        """The speed command in force (the profile's, else the controller's desired velocity), m/s."""
+        if self.command is not None:
+            return (float(self.command[0]), float(self.command[1]))
+        vx, vy = self.config.controller.desired_velocity
+        return (float(vx), float(vy))
 
     def decide(self, gains: Gains) -> None:
         """Open the bound of the pending decision with these gains."""
@@ -259,7 +269,7 @@ class Episode:
             return
         roll, pitch, yaw = true_obs.roll_pitch_yaw
         vx, vy = true_obs.world_velocity[:2]
-        desired = self.command if self.command is not None else config.controller.desired_velocity
+        desired = self.operating_point
         ex, ey = float(vx) - desired[0], float(vy) - desired[1]
         self.speed_error_sq += ex * ex + ey * ey
         self.attitude_sq += roll * roll + pitch * pitch

@@ -13,7 +13,8 @@ Simulation side, one :class:`CommandWait` per node:
   late and the previous one is reused, until no command has come for ``command_timeout_s`` (the controller is
   gone): then every late tick gets the safe command and counts as a timeout instead.
 
-Controller side: :class:`StatePairs` joins ``/joint_states`` and ``/hopper/odom`` of the same stamp, and
+Controller side: :class:`StatePairs` joins ``/joint_states``, ``/hopper/odom`` (and in lockstep with a scenario
+the ``/cmd_vel`` the simulation stamps for the tick) of the same stamp, and
 :class:`GainsWait` holds a tick that starts a bound until that bound's gains are in, or its wait times out.
 """
 
@@ -93,18 +94,23 @@ def gains_wait_needed(mode: Mode, wait_for_scheduler: bool, scheduler_present: b
 
 H = TypeVar("H")
 O = TypeVar("O")  # noqa: E741  # the odometry half
+C = TypeVar("C")  # the speed command of the tick
 
 
 @dataclass
-class StatePairs(Generic[H, O]):
-    """Halves of the state (joints, odometry) by stamp; a pair is ready when both halves of one stamp are in.
+class StatePairs(Generic[H, O, C]):
+    """The parts of a tick by stamp: the state's halves (joints, odometry) and, with ``needs_command``, the speed
+    command stamped for the same tick (a scenario's profile in lockstep, so that the trajectory is the
+    in-process one); a tick is ready when all its parts are in.
 
-    At most ``limit`` unmatched halves are kept per side (the oldest go first), so a half whose twin never
-    comes cannot grow the store."""
+    At most ``limit`` unmatched parts are kept per kind (the oldest go first), so a part whose twin never comes
+    cannot grow the store."""
 
     limit: int = 50
+    needs_command: bool = False
     _joints: dict[int, H] = field(default_factory=dict)
     _odom: dict[int, O] = field(default_factory=dict)
+    _command: dict[int, C] = field(default_factory=dict)
 
     def add_joints(self, stamp_ns: int, half: H) -> None:
         self._joints[stamp_ns] = half
@@ -114,10 +120,18 @@ class StatePairs(Generic[H, O]):
         self._odom[stamp_ns] = half
         self._bound(self._odom)
 
-    def ready(self) -> Iterator[tuple[int, H, O]]:
-        """Complete pairs in stamp order, each taken out of the store as it is yielded."""
-        for stamp in sorted(set(self._joints) & set(self._odom)):
-            yield stamp, self._joints.pop(stamp), self._odom.pop(stamp)
+    def add_command(self, stamp_ns: int, command: C) -> None:
+        self._command[stamp_ns] = command
+        self._bound(self._command)
+
+    def ready(self) -> Iterator[tuple[int, H, O, C | None]]:
+        """Complete ticks in stamp order, (stamp, joints, odom, command or None), each taken out of the store as
+        it is yielded."""
+        stamps = set(self._joints) & set(self._odom)
+        if self.needs_command:
+            stamps &= set(self._command)
+        for stamp in sorted(stamps):
+            yield stamp, self._joints.pop(stamp), self._odom.pop(stamp), self._command.pop(stamp, None)
 
     def _bound(self, store: dict) -> None:
         while len(store) > self.limit:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
 from typing import Any, Literal, get_args
 
 import numpy as np
@@ -103,6 +104,11 @@ class Scenario:
 
     # --- episodes ---
     @property
+    def has_command(self) -> bool:
+        """Whether its episodes carry a speed command profile (else the controller's desired velocity holds)."""
+        return not (self.command_speed == (0.0, 0.0) and self.command_changes == 0)
+
+    @property
     def steps(self) -> int:
         return round(self.duration_s / REWARD_PERIOD)
 
@@ -139,7 +145,7 @@ class Scenario:
         return (time, speed * math.cos(heading), speed * math.sin(heading))
 
     def _command(self, rng: np.random.Generator) -> SpeedProfile | None:
-        if self.command_speed == (0.0, 0.0) and self.command_changes == 0:
+        if not self.has_command:
             return None
         times = sorted(rng.uniform(1.0, self.duration_s - 1.0, self.command_changes))
         points = [self._set_point(rng, 0.0), *(self._set_point(rng, float(t)) for t in times)]
@@ -191,3 +197,28 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
 def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
     """A variant of a scenario (validated)."""
     return replace(scenario, **changes)
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """A scenario of the suite by name, or one from a YAML file (a mapping of :class:`Scenario` fields).
+
+    Raises ValueError naming the problem: an unknown name, a missing or unreadable file, a bad field."""
+    if name_or_path in SCENARIOS:
+        return SCENARIOS[name_or_path]
+    path = Path(name_or_path).expanduser()
+    if path.suffix not in (".yaml", ".yml") or not path.is_file():
+        raise ValueError(f"unknown scenario {name_or_path!r}: the suite has {', '.join(SCENARIOS)}; or give a "
+                         "YAML file (.yaml) of one")
+    import yaml  # only for files
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"scenario file {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"scenario file {path}: expected a mapping of scenario fields, got {type(data).__name__}")
+    data.setdefault("name", path.stem)
+    try:
+        return Scenario.from_dict(data)
+    except TypeError as exc:
+        raise ValueError(f"scenario file {path}: {exc}") from None

@@ -1,0 +1,94 @@
+"""Scenarios on the live graph: in lockstep a scenario's episode (speed commands on /cmd_vel, a push, terrain, a
+patch, a payload, wear) is the in-process episode bit for bit; in realtime a person drives the hopper on /cmd_vel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Float64MultiArray
+
+from hopper_core.control.policy import RandomGainsPolicy
+from hopper_core.task.episode import run_episode
+from hopper_core.task.scenarios import Scenario
+from hopper_ros import interfaces as hi
+
+from .graph_harness import HOPPER, NodeOutput, running_graph, wait_for
+from .test_pushes_graph import world_velocity
+
+pytestmark = pytest.mark.integration
+
+EVERYTHING = Scenario("everything", seed=9, duration_s=4.0, command_changes=2, command_speed=(0.3, 1.0),
+                      command_heading_deg=(-45.0, 45.0), pushes=1, push_size=(0.3, 0.5), blocks=1,
+                      block_height=(0.02, 0.03), patches=1, patch_friction=(0.4, 0.6), payload_kg=(2.0, 4.0),
+                      wear="spring=0.9,hip_torque=0.8", wear_level=(1.0, 1.0))
+"""One short scenario with every part a scenario can have."""
+
+
+def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(tmp_path):
+    path = tmp_path / "everything.yaml"
+    path.write_text(yaml.safe_dump(EVERYTHING.to_dict()))
+    index = 2
+    overrides = {"hopper_sim": {"episodes": 1, "scenario": str(path), "first_condition": index,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "random", "seed": 11}}
+    poses: dict[int, Odometry] = {}
+    commands: dict[int, tuple[float, float]] = {}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (graph, observer, _):
+        node = observer.node
+        node.create_subscription(Odometry, hi.ODOM_TOPIC, lambda m: poses.update({hi.ns_of(m.header.stamp): m}),
+                                 hi.STATE_QOS)
+        node.create_subscription(TwistStamped, hi.CMD_VEL_TOPIC, lambda m: commands.update(
+            {hi.ns_of(m.header.stamp): (m.twist.linear.x, m.twist.linear.y)}), hi.CMD_VEL_QOS)
+        node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                 lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    assert any(f"episode 0: everything heldout {index}, " in line for line in graph.output)
+    ic, config = EVERYTHING.episode("heldout", index)
+    assert config.command and config.pushes and config.terrain.blocks and config.payloads
+    reference = run_episode(ic, RandomGainsPolicy(seed=11), config, record=True, episode=0)
+    ref = reference.trajectory
+    for row in ref[:-1]:
+        ns = round(row[0] * 1e9)
+        p = poses[ns].pose.pose.position
+        assert np.abs(np.array([p.x, p.y, p.z]) - row[1:4]).max() <= 1e-9, f"differs at t={row[0]:.2f} s"
+        assert commands[ns] == config.command.at(row[0])  # the profile, on /cmd_vel, stamped for its tick
+    assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)
+    assert [b.gains for b in bounds if b.bound > 0 or b.done] == [r.gains for r in reference.bounds]
+    # the operating point travels with each decision: the command in force at the bound's start
+    decisions = [b for b in bounds if not b.done]
+    assert [b.command for b in decisions] == [config.command.at(b.time_ns * 1e-9) for b in decisions]
+    assert len({b.command for b in decisions}) > 2
+
+
+def test_a_person_drives_the_hopper_on_cmd_vel_in_realtime_and_a_bad_command_is_refused():
+    overrides = {"hopper_sim": {"mode": "realtime", "episodes": 0, "conditions": "fixed", "max_steps": 100_000},
+                 "raibert_controller": {"wait_for_gains": False}}
+    odom: list[Odometry] = []
+    with running_graph(overrides) as (graph, observer, config):
+        observer.node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, hi.STATE_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: len(odom) > 200, 60, "a second of hopping")
+
+        def publish(values: str) -> None:
+            pub = NodeOutput([HOPPER, "topic", "pub", "--once", hi.CMD_VEL_TOPIC, "geometry_msgs/msg/TwistStamped",
+                              values], graph.launcher.env)
+            wait_for(lambda: pub.process.poll() is not None, 60, "hopper topic pub", observer.spin)
+            assert pub.process.returncode == 0, pub.lines
+
+        publish("{header: {frame_id: odom}, twist: {linear: {x: 3.0}}}")  # faster than the controller goes
+        observer.wait_for(lambda: any("ignored a /cmd_vel message: a speed command is at most 2.0 m/s" in line
+                                      for line in graph.output), 30, "the refusal")
+        publish("{header: {frame_id: odom}, twist: {linear: {x: 0.6, y: -0.2}}}")
+        observer.wait_for(lambda: any("speed command (0.600, -0.200) m/s" in line for line in graph.output), 30,
+                          "the command")
+        sent = len(odom)
+        observer.wait_for(lambda: len(odom) > sent + 1600, 90, "eight more seconds")
+    velocity = np.array([world_velocity(m) for m in odom[-800:]])  # the last four seconds
+    assert velocity[:, :2].mean(axis=0) == pytest.approx([0.6, -0.2], abs=0.15)
+    assert not any("Traceback" in line for line in graph.output)
