@@ -54,7 +54,7 @@ def test_learn_switches_to_online_learning_on_the_training_starts_and_set_wins(t
     extra = _node_args(args)
     assert extra["q_scheduler"] == ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
     assert extra["hopper_sim"] == ["-p", "mode:=lockstep", "-p", "episodes:=3", "-p", "conditions:=train",
-                                   "-p", "scenario_split:=train", "-p", "conditions:=test"]  # ROS takes the last value: the user's --set
+                                   "-p", "scenario_split:=train", "-p", "conditions:=test"]  # the last wins: --set
 
 
 def test_learn_expands_the_home_directory(monkeypatch, tmp_path):
@@ -114,5 +114,5 @@ def test_scenario_runs_the_scenario_and_in_lockstep_the_controller_pairs_its_com
             scenario_args(bad, "lockstep")
     typo = tmp_path / "typo.yaml"
     typo.write_text("name: typo\npushs: 2\n")
-    with pytest.raises(ConfigError, match="unknown scenario key.*pushs"):
+    with pytest.raises(ConfigError, match=r"unknown scenario key.*pushs"):
         scenario_args(str(typo), "lockstep")

@@ -198,7 +198,7 @@ def test_a_scenario_episode_in_the_env_is_the_in_process_one_with_the_operating_
     env = HopperGainEnv(scenario="speed")
     try:
         assert env.observation_space.shape == (8,)
-        observations, rewards, (terminated, truncated, info) = run(
+        observations, rewards, (_terminated, _truncated, info) = run(
             env, lambda i: HAND_TUNED.as_array(), options={"split": "heldout", "episode": 4})
         ic, config = scenario.episode("heldout", 4)
         expected = run_episode(ic, FixedGainsPolicy(HAND_TUNED), config)

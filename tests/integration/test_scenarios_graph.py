@@ -70,7 +70,7 @@ def test_a_person_drives_the_hopper_on_cmd_vel_in_realtime_and_a_bad_command_is_
     overrides = {"hopper_sim": {"mode": "realtime", "episodes": 0, "conditions": "fixed", "max_steps": 100_000},
                  "raibert_controller": {"wait_for_gains": False}}
     odom: list[Odometry] = []
-    with running_graph(overrides) as (graph, observer, config):
+    with running_graph(overrides) as (graph, observer, _config):
         observer.node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, hi.STATE_QOS)
         observer.start_sim()
         observer.wait_for(lambda: len(odom) > 200, 60, "a second of hopping")

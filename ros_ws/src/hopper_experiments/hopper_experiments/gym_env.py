@@ -11,8 +11,9 @@ so fixed gains score here exactly what they score there.
 An episode is ~10 bounds. ``terminated`` means the robot fell; ``truncated`` means the 500 reward steps
 (5 s) ran out. With a ``scenario`` (:mod:`hopper_core.task.scenarios`, by name or as a value) each episode is one
 of the scenario's (its start, speed commands, pushes, terrain, payload, wear, length and tracking reward), and the
-observation gains the operating point, the speed command in force (``cmd_vx``, ``cmd_vy``, m/s). Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_experiments.gym_env:
-HopperGain-v0")`` imports it for you.
+observation gains the operating point, the speed command in force (``cmd_vx``, ``cmd_vy``, m/s).
+Importing this module registers :data:`ENV_ID`; ``gymnasium.make("hopper_experiments.gym_env:HopperGain-v0")``
+imports it for you.
 """
 
 from __future__ import annotations
