@@ -1,6 +1,7 @@
 """The per-bound lookahead oracle and the headroom pipeline."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -64,6 +65,7 @@ def test_a_quick_headroom_run_writes_the_summary_a_reader_expects(tmp_path):
             <= r["diff_oracle_per_bound_vs_best_fixed_ci_high"]
         assert r["n_oracle"] == 2 and isinstance(r["qualifies"], bool)
     assert "| push |" in (tmp_path / "out" / "headroom.md").read_text()
+    assert (tmp_path / "out" / "headroom.png").stat().st_size > 10_000
     cached = sorted(p.name for p in (tmp_path / "cache").iterdir())
     again = run(HeadroomConfig.quick(), tmp_path / "again", tmp_path / "cache", workers=2)
     assert again["scenarios"] == summary["scenarios"]
@@ -76,3 +78,24 @@ def test_an_unknown_scenario_is_refused_in_one_line(args, capsys):
     from hopper_experiments.headroom import main
 
     assert main(args) == 2 and "unknown scenario(s) sped" in capsys.readouterr().err
+
+
+def test_the_oracle_s_choices_come_with_the_context_of_each_decision():
+    from hopper_experiments.oracle_choices import CHOICE_FIELDS, choice_rows, explain
+
+    scenario = Scenario("kicks", seed=2, duration_s=3.0, pushes=2, push_size=(0.4, 0.6), payload_kg=(3.0, 3.0),
+                        command_speed=(0.5, 0.5))
+    ic, config = scenario.episode("heldout", 1)
+    with HopperSim() as sim:
+        result, chosen = oracle_episode(sim, ic, config, GRID, horizon=1, refine=1)
+        rows = choice_rows(sim, ic, config, chosen)
+    assert len(rows) == len(chosen) == len(result.bounds) and all(len(r) == len(CHOICE_FIELDS) for r in rows)
+    by_name = [dict(zip(CHOICE_FIELDS, r, strict=True)) for r in rows]
+    assert [Gains(r["k_foot"], r["kp_att"], r["kd_att"]) for r in by_name] == chosen
+    assert all(r["command_speed"] == pytest.approx(0.5) for r in by_name[2:])  # after the 0.5 s ramp
+    payload_at, first_push = config.payloads[0].time, min(p.time for p in config.pushes)
+    assert [r["payload_on"] for r in by_name] == [float(r["time"] >= payload_at) for r in by_name]
+    assert [math.isinf(r["since_push"]) for r in by_name] == [r["time"] < first_push for r in by_name]
+    summary = explain("push", [rows])
+    assert summary["decisions"] == len(rows)
+    assert summary["in_context"]["decisions"] + summary["otherwise"]["decisions"] == len(rows)

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy
@@ -41,6 +42,7 @@ from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.oracle import oracle_episode
+from hopper_experiments.oracle_choices import choice_rows, explain
 from hopper_experiments.stats import bootstrap_ci
 
 DESIGNED_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)))
@@ -58,6 +60,7 @@ class HeadroomConfig:
     cma_batch: int = 6  # training episodes per candidate and generation (common random numbers)
     horizon: int = 2  # bounds each oracle candidate is played, holding its gains
     refine: int = 8  # candidates (the best after one bound) played over the whole horizon
+    n_explain: int = 10  # oracle episodes (the first of its subset) whose choices are read, for qualifying scenarios
     min_gain: float = 5.0  # points per 500 steps
     min_fall_cut: float = 0.2  # of the best fixed gains' falls
     seed: int = 0
@@ -67,7 +70,7 @@ class HeadroomConfig:
     def quick(cls) -> HeadroomConfig:
         """A tiny run for tests (numbers not meaningful)."""
         return cls(scenarios=("push", "payload"), n_heldout=4, n_oracle=2, n_train=2, cma_budget=12, cma_batch=2,
-                   duration_s=3.0)
+                   duration_s=3.0, n_explain=1)
 
 
 # --- running episodes, cached ---
@@ -114,21 +117,33 @@ class Runner:
         jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine) for i in indices]  # tail: in the grid
         return self._run(scenario, jobs, len(indices))[0]
 
+    def choices(self, scenario: Scenario, indices: Sequence[int], tail: Gains, config: HeadroomConfig
+                ) -> list[list[list[float]]]:
+        """Per oracle episode, one row per decision: its context and the gains chosen (see :data:`CHOICE_FIELDS`)."""
+        jobs = [("choices", "heldout", i, tail, config.horizon, config.refine) for i in indices]
+        return self._raw(scenario, jobs)
+
     def _run(self, scenario: Scenario, jobs: list[tuple], width: int) -> list[list[Outcome]]:
+        outcomes = [Outcome(*values) for values in self._raw(scenario, jobs)]
+        return [outcomes[k:k + width] for k in range(0, len(outcomes), width)]
+
+    def _raw(self, scenario: Scenario, jobs: list[tuple]) -> list[Any]:
         path, store = self._store(scenario)
         keys = [json.dumps([j[0], j[1], j[2], list(j[3].as_array()), *j[4:]]) for j in jobs]
         todo = [(scenario, job) for job, key in zip(jobs, keys, strict=True) if key not in store]
         if todo:
             workers = self.workers or multiprocessing.cpu_count()
             context = multiprocessing.get_context("fork")
-            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool:
+            label = f"{scenario.name}: {todo[0][1][0]} episodes"
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool, \
+                    tqdm(total=len(todo), desc=label, unit="ep", leave=False, mininterval=1.0, disable=None) as bar:
                 for (_, job), outcome in zip(todo, pool.map(_job, todo, chunksize=1), strict=True):
                     store[keys[jobs.index(job)]] = outcome
+                    bar.update(1)
             if path is not None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(store))
-        outcomes = [Outcome(*store[key]) for key in keys]
-        return [outcomes[k:k + width] for k in range(0, len(outcomes), width)]
+        return [store[key] for key in keys]
 
 
 _worker_sim: HopperSim | None = None
@@ -144,7 +159,9 @@ def _job(args: tuple[Scenario, tuple]) -> list:
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
     else:
         horizon, refine = oracle_args
-        result, _ = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
+        result, chosen = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
+        if kind == "choices":
+            return choice_rows(_worker_sim, ic, config, chosen)
     return [result.score, result.fallen, result.speed_rms, result.attitude_rms]
 
 
@@ -247,6 +264,8 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
             "diff_oracle_per_bound_vs_best_fixed_ci_high": high, "falls_avoided_per_episode": fall_diff,
             "falls_avoided_ci_low": fall_low, "falls_avoided_ci_high": fall_high, "qualifies": qualifies,
             "operating_point_cuts": cuts.tolist(),
+            "oracle_choices": explain(scenario.name, runner.choices(scenario, oracle_ids[:config.n_explain], tuned,
+                                                                    config)) if qualifies else None,
             "operating_point_choice": {str(b): grid[v].as_dict() for b, v in choice.items()}}
     return out
 
@@ -271,7 +290,51 @@ def run(config: HeadroomConfig, out_dir: Path, cache: Path | None, workers: int 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "headroom.json").write_text(json.dumps(summary, indent=1) + "\n")
     (out_dir / "headroom.md").write_text(table(summary) + "\n")
+    _plot(summary, out_dir)
     return summary
+
+
+def headroom_figure(summary: dict[str, Any]):  # -> matplotlib Figure (imported only when drawing)
+    """Left: the per-bound oracle minus the best fixed gains per scenario, paired 95% CI, the gate's 5 points.
+    Right: falls per 100 episodes, each method on its own episodes (the oracle on its subset)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summary["scenarios"])
+    rows = [summary["scenarios"][n] for n in names]
+    y = np.arange(len(names))[::-1]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 0.6 * len(names) + 1.8), sharey=True)
+    diff = np.array([r["diff_oracle_per_bound_vs_best_fixed"] for r in rows])
+    low = np.array([r["diff_oracle_per_bound_vs_best_fixed_ci_low"] for r in rows])
+    high = np.array([r["diff_oracle_per_bound_vs_best_fixed_ci_high"] for r in rows])
+    colours = ["tab:green" if r["qualifies"] else "tab:gray" for r in rows]
+    ax.barh(y, diff, color=colours, height=0.6)
+    ax.errorbar(diff, y, xerr=[diff - low, high - diff], fmt="none", ecolor="k", capsize=3, lw=1)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.axvline(summary["config"]["min_gain"], color="k", ls="--", lw=0.8)
+    ax.set_yticks(y, names)
+    ax.set_xlabel("per-bound oracle minus best fixed gains\n(points per 500 steps, paired 95% CI; green: qualifies)")
+    for k, (label, key, colour) in enumerate((("hand-tuned", "hand_tuned", "tab:blue"),
+                                              ("best fixed", "best_fixed", "tab:orange"),
+                                              ("per-bound oracle", "oracle_per_bound", "tab:green"))):
+        share = [100 * r[f"falls_{key}"] / (r["n_oracle"] if key == "oracle_per_bound" else r["n_heldout"])
+                 for r in rows]
+        ax2.barh(y + 0.25 - 0.25 * k, share, height=0.25, color=colour, label=label)
+    ax2.set_xlabel("falls per 100 episodes")
+    ax2.legend(fontsize=8, loc="lower right")
+    fig.suptitle("Headroom for a gain schedule, before any learning (held-out episodes)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _plot(summary: dict[str, Any], out_dir: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = headroom_figure(summary)
+    fig.savefig(out_dir / "headroom.png", dpi=110)
+    plt.close(fig)
 
 
 def table(summary: dict[str, Any]) -> str:
