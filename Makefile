@@ -20,8 +20,10 @@ $(STAMP): requirements.txt $(PACKAGE_FILES)
 	$(PIP) install --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
 	@touch $(STAMP)
 
+# `make demo SCENARIO=push` shows a scenario's episode (speed commands, pushes, ...) instead of the test set's.
+SCENARIO ?=
 demo: $(STAMP)
-	$(VENV)/bin/hopper demo
+	$(VENV)/bin/hopper demo $(if $(SCENARIO),--scenario $(SCENARIO))
 
 test: $(STAMP)
 	$(PY) -m ruff check .

@@ -5,6 +5,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from tests.integration.graph_harness import HOPPER, clean_shared_memory, processes_with, reserved_domain
@@ -100,3 +101,21 @@ def test_where_learn_checkpoints_by_default_launch_here_and_demo_in_its_run_fold
     given = parser().parse_args(["demo", "--learn", "x.npz"])
     assert demo_checkpoint(given.learn, tmp_path) == "x.npz"
     assert demo_checkpoint(parser().parse_args(["demo"]).learn, tmp_path) is None  # no --learn: no checkpoint
+
+
+def test_demo_shows_a_scenario_with_its_speed_commands_in_the_hop_table(tmp_path):
+    from hopper_core.control.policy import FixedGainsPolicy
+    from hopper_core.task.episode import run_episode
+    from hopper_core.task.scenarios import SCENARIOS
+
+    demo = run_demo(["--scenario", "speed", "--hops", "8", "--episodes", "1", "--out", "out"], cwd=tmp_path)
+    assert demo.returncode == 0, demo.stdout[-2000:] + demo.stderr[-2000:]
+    lines = demo.stdout.splitlines()
+    assert "1 episode(s) of scenario speed" in lines[0] and lines[1].split()[-2:] == ["cmd_vx", "cmd_vy"]
+    rows = [line.split() for line in lines[2:10]]
+    ic, config = SCENARIOS["speed"].episode("heldout", 0)  # the demo's episode: the first held-out one
+    reference = run_episode(ic, FixedGainsPolicy(), config)  # the demo's scheduler holds the hand-tuned gains
+    for row, bound in zip(rows, reference.bounds[1:], strict=False):  # row k ends at bound k + 1's decision
+        assert float(row[2]) == pytest.approx(bound.start_time, abs=0.006)
+        assert [float(v) for v in row[-2:]] == pytest.approx(config.command.at(bound.start_time), abs=6e-4)
+    assert (tmp_path / "out" / "graph.mcap").is_file()
