@@ -47,7 +47,7 @@ from hopper_experiments.stats import bootstrap_ci
 
 DESIGNED_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)))
 """27 vectors over the part of the safe ranges where this robot hops (k_foot s, kp_att 1/s, kd_att)."""
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 @dataclass(frozen=True)
@@ -55,12 +55,11 @@ class HeadroomConfig:
     scenarios: tuple[str, ...] = tuple(SCENARIOS)
     n_heldout: int = 300
     n_oracle: int = 60
-    n_train: int = 24  # training episodes for the operating-point oracle's choice (every grid vector on each)
-    cma_budget: int = 336  # training episodes CMA-ES may spend (8 generations of 7 candidates x 6 episodes)
+    n_train: int = 15  # training episodes for the operating-point oracle's choice (every grid vector on each)
+    cma_budget: int = 294  # training episodes CMA-ES may spend (7 generations of 7 candidates x 6 episodes)
     cma_batch: int = 6  # training episodes per candidate and generation (common random numbers)
     horizon: int = 2  # bounds each oracle candidate is played, holding its gains
     refine: int = 8  # candidates (the best after one bound) played over the whole horizon
-    n_explain: int = 10  # oracle episodes (the first of its subset) whose choices are read, for qualifying scenarios
     min_gain: float = 5.0  # points per 500 steps
     min_fall_cut: float = 0.2  # of the best fixed gains' falls
     seed: int = 0
@@ -70,7 +69,7 @@ class HeadroomConfig:
     def quick(cls) -> HeadroomConfig:
         """A tiny run for tests (numbers not meaningful)."""
         return cls(scenarios=("push", "payload"), n_heldout=4, n_oracle=2, n_train=2, cma_budget=12, cma_batch=2,
-                   duration_s=3.0, n_explain=1)
+                   duration_s=3.0)
 
 
 # --- running episodes, cached ---
@@ -80,15 +79,18 @@ class Outcome:
     fallen: bool
     speed_rms: float
     attitude_rms: float
+    choices: list | None = None  # the oracle's: one row per decision (oracle_choices.CHOICE_FIELDS)
 
 
-def _source_digest() -> str:
+def _digest(*modules: Any) -> str:
+    """What a cached outcome depends on: the core's source (every episode) and, for the oracle, its own."""
     import hopper_core
 
     h = hashlib.sha256(CACHE_VERSION.encode())
     for path in sorted(Path(hopper_core.__file__).parent.rglob("*.py")):
         h.update(path.read_bytes())
-    h.update(inspect.getsource(oracle_episode).encode())
+    for module in modules:
+        h.update(inspect.getsource(module).encode())
     return h.hexdigest()[:12]
 
 
@@ -101,7 +103,7 @@ class Runner:
     _memo: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def _store(self, scenario: Scenario) -> tuple[Path | None, dict[str, Any]]:
-        key = hashlib.sha256(json.dumps([scenario.to_dict(), _source_digest()], sort_keys=True).encode()).hexdigest()
+        key = hashlib.sha256(json.dumps([scenario.to_dict(), _digest()], sort_keys=True).encode()).hexdigest()
         path = self.cache / f"{scenario.name}-{key[:12]}.json" if self.cache else None
         if key not in self._memo:
             self._memo[key] = json.loads(path.read_text()) if path and path.exists() else {}
@@ -114,14 +116,13 @@ class Runner:
 
     def oracle(self, scenario: Scenario, indices: Sequence[int], tail: Gains, config: HeadroomConfig
                ) -> list[Outcome]:
-        jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine) for i in indices]  # tail: in the grid
-        return self._run(scenario, jobs, len(indices))[0]
+        """The per-bound oracle on these held-out episodes, each with the context and choice of every decision."""
+        import hopper_experiments.oracle as oracle_module
+        import hopper_experiments.oracle_choices as choices_module
 
-    def choices(self, scenario: Scenario, indices: Sequence[int], tail: Gains, config: HeadroomConfig
-                ) -> list[list[list[float]]]:
-        """Per oracle episode, one row per decision: its context and the gains chosen (see :data:`CHOICE_FIELDS`)."""
-        jobs = [("choices", "heldout", i, tail, config.horizon, config.refine) for i in indices]
-        return self._raw(scenario, jobs)
+        digest = _digest(oracle_module, choices_module)  # tail: the best fixed gains, added to the grid
+        jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine, digest) for i in indices]
+        return self._run(scenario, jobs, len(indices))[0]
 
     def _run(self, scenario: Scenario, jobs: list[tuple], width: int) -> list[list[Outcome]]:
         outcomes = [Outcome(*values) for values in self._raw(scenario, jobs)]
@@ -157,12 +158,11 @@ def _job(args: tuple[Scenario, tuple]) -> list:
     ic, config = scenario.episode(split, index)
     if kind == "fixed":
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
-    else:
-        horizon, refine = oracle_args
-        result, chosen = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
-        if kind == "choices":
-            return choice_rows(_worker_sim, ic, config, chosen)
-    return [result.score, result.fallen, result.speed_rms, result.attitude_rms]
+        return [result.score, result.fallen, result.speed_rms, result.attitude_rms]
+    horizon, refine, _version = oracle_args  # the version is part of the cache key only
+    result, chosen = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
+    return [result.score, result.fallen, result.speed_rms, result.attitude_rms,
+            choice_rows(_worker_sim, ic, config, chosen)]
 
 
 # --- the baselines ---
@@ -181,6 +181,15 @@ def best_fixed(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> Ga
         used += es.popsize * config.cma_batch
         generation += 1
     return from_unit(es.result.xfavorite)
+
+
+def heldout_fingerprint(scenario: Scenario, n: int) -> str:
+    """A digest of the held-out episodes as drawn (starts and configurations): results carry it, so a test can
+    tell that they were measured on the held-out set the code draws today."""
+    h = hashlib.sha256()
+    for ic, config in scenario.episodes("heldout", n):
+        h.update(repr((ic, config)).encode())
+    return h.hexdigest()[:16]
 
 
 def operating_point(scenario: Scenario, split: str, index: int) -> float:
@@ -251,6 +260,8 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
     qualifies = bool((diff >= config.min_gain and low > 0) or (
         f_falls.sum() > 0 and fall_diff >= config.min_fall_cut * f_falls.mean() and fall_low > 0))
     out: dict[str, Any] = {"n_heldout": config.n_heldout, "n_oracle": len(oracle_ids),
+                           "heldout_fingerprint": heldout_fingerprint(scenario, config.n_heldout),
+                           "scenario": scenario.to_dict(),
                            "best_fixed_gains": tuned.as_dict()}
     for label, outcomes in (("hand_tuned", hand), ("best_fixed", fixed), ("oracle_operating_point", operating)):
         atr, falls, nonfall = stats(outcomes)
@@ -264,8 +275,7 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
             "diff_oracle_per_bound_vs_best_fixed_ci_high": high, "falls_avoided_per_episode": fall_diff,
             "falls_avoided_ci_low": fall_low, "falls_avoided_ci_high": fall_high, "qualifies": qualifies,
             "operating_point_cuts": cuts.tolist(),
-            "oracle_choices": explain(scenario.name, runner.choices(scenario, oracle_ids[:config.n_explain], tuned,
-                                                                    config)) if qualifies else None,
+            "oracle_choices": explain(scenario.name, [o.choices for o in oracle]),
             "operating_point_choice": {str(b): grid[v].as_dict() for b, v in choice.items()}}
     return out
 
@@ -288,7 +298,7 @@ def run(config: HeadroomConfig, out_dir: Path, cache: Path | None, workers: int 
     summary = {"wall_s": round(time.perf_counter() - start, 1), "config": replace(config).__dict__ | {
         "scenarios": list(config.scenarios)}, "scenarios": results}
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "headroom.json").write_text(json.dumps(summary, indent=1) + "\n")
+    (out_dir / "headroom.json").write_text(json.dumps(_json_ready(summary), indent=1, allow_nan=False) + "\n")
     (out_dir / "headroom.md").write_text(table(summary) + "\n")
     _plot(summary, out_dir)
     return summary
@@ -335,6 +345,17 @@ def _plot(summary: dict[str, Any], out_dir: Path) -> None:
     fig = headroom_figure(summary)
     fig.savefig(out_dir / "headroom.png", dpi=110)
     plt.close(fig)
+
+
+def _json_ready(value: Any) -> Any:
+    """Plain JSON: a missing number (NaN, e.g. the non-fall score when every episode fell) becomes null."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def table(summary: dict[str, Any]) -> str:

@@ -9,6 +9,8 @@ loses (a fall at the horizon's end must not look as good as landing). The real e
 snapshot with the winner, so it is exactly the winning rollout. Cost per decision: ``len(grid) + refine *
 (horizon - 1)`` bound rollouts. ``refine`` below the grid's size saves time but lets the first bound's ranking
 decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on one of them against all 28).
+The refined candidates go on from a snapshot of their own first bound rather than playing it again, which is bit
+for bit the same (``HopperSim.restore`` replays exactly) and saves ``refine`` bound rollouts per decision.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from hopper_core.control.controller import RaibertController
 from hopper_core.control.gains import Gains
@@ -33,16 +36,16 @@ class _State:
     tick: Tick
 
 
-def _run_bounds(state: _State, first: Gains, then: Gains, bounds: int) -> float:
-    """Play from a decision: ``first`` for this bound, ``then`` afterwards, until ``bounds`` bounds have ended (or
-    the episode has); returns the reward earned minus the steps a fall cost."""
+def _run_bounds(state: _State, gains: Gains, bounds: int) -> tuple[float, bool]:
+    """Play from a decision with ``gains`` until ``bounds`` bounds have ended (or the episode has), leaving
+    ``state`` at the next decision; returns the reward earned minus the steps a fall cost, and whether the
+    episode is over."""
     run, controller, tick = state.run, state.controller, state.tick
     start, ended = run.total, 0
     while tick is not None:
         if tick.decision is not None:
             if ended == bounds:
                 break
-            gains = first if ended == 0 else then
             controller.set_gains(gains)
             run.decide(gains)
             ended += 1
@@ -50,28 +53,42 @@ def _run_bounds(state: _State, first: Gains, then: Gains, bounds: int) -> float:
             controller.set_speed_command(tick.command)
         run.apply(controller.step(tick.observation)[0])
         tick = run.next_tick()
+    state.tick = tick
     lost = run.config.max_steps - run.step if run.fallen else 0
-    return run.total - start - lost
+    return run.total - start - lost, tick is None
 
 
 def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 2, refine: int = 8) -> Gains:
-    """The grid vector that does best from this decision (the simulation and ``state`` are left as they were)."""
+    """The grid vector that does best from this decision (the simulation and ``state`` are left as they were).
+
+    Every candidate plays one bound from the decision's snapshot; the ``refine`` best go on from where their
+    first bound left them (a snapshot each: bit for bit what playing both bounds in one go gives) for the rest of
+    the horizon, holding their gains."""
     saved = sim.snapshot()
     memo = {id(sim): sim}
-
-    def value(first: Gains, bounds: int, then: Gains) -> float:
-        sim.restore(saved)
-        return _run_bounds(copy.deepcopy(state, dict(memo)), first, then, bounds)
-
+    after: dict[Gains, tuple[Any, _State]] = {}  # each candidate's world at its next decision
     try:
-        values = {gains: value(gains, 1, gains) for gains in grid}  # every candidate for one bound
+        values: dict[Gains, float] = {}
+        for gains in grid:  # every candidate for one bound
+            sim.restore(saved)
+            branch = copy.deepcopy(state, dict(memo))
+            values[gains], over = _run_bounds(branch, gains, 1)
+            if horizon > 1 and not over:
+                after[gains] = (sim.snapshot(), branch)
         if horizon > 1:  # the most promising go on, holding their gains, for the whole horizon
             best = sorted(values, key=values.get, reverse=True)[:refine]
-            values = {gains: value(gains, horizon, gains) for gains in best}
+            for gains in best:
+                if gains in after:
+                    snapshot, branch = after[gains]
+                    sim.restore(snapshot)
+                    values[gains] += _run_bounds(branch, gains, horizon - 1)[0]
+            values = {gains: values[gains] for gains in best}
         winner = max(values, key=values.get)
         sim.restore(saved)
     finally:
         sim.forget(saved)
+        for snapshot, _branch in after.values():
+            sim.forget(snapshot)
     return winner
 
 
