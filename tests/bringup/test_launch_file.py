@@ -109,12 +109,12 @@ def _setup_data_files() -> dict[str, list[str]]:
     return dict(eval(compile(ast.Expression(value), "setup.py", "eval"), {"__builtins__": {}}, {"PACKAGE": package}))
 
 
-def test_the_launch_file_declares_config_mode_and_episodes(launch_tree):
+def test_the_launch_file_declares_config_mode_episodes_and_scenario(launch_tree):
     declared = {c.args[0].value: {k.arg: k.value for k in c.keywords} for c in _calls(launch_tree,
                                                                                       "DeclareLaunchArgument")}
-    assert set(declared) == {"config", "mode", "episodes"}
+    assert set(declared) == {"config", "mode", "episodes", "scenario"}
     assert ast.unparse(declared["config"]["default_value"]) == "default_config"
-    assert [ast.literal_eval(declared[a]["default_value"]) for a in ("mode", "episodes")] == ["", ""]
+    assert [ast.literal_eval(declared[a]["default_value"]) for a in ("mode", "episodes", "scenario")] == [""] * 3
     used = {c.args[0].value for c in _calls(_function(launch_tree, "start_nodes"), "LaunchConfiguration")}
     assert used == set(declared)
 
@@ -128,9 +128,10 @@ def _overrides(launch_tree: ast.Module):
     return scope["overrides"]
 
 
-def _hopper_launch_overrides(mode: str | None, episodes: int | None) -> dict[str, dict]:
-    """What ``hopper launch --mode M --episodes N`` passes each node, as {node: {param: typed value}}."""
-    args = cli._node_args(argparse.Namespace(mode=mode, episodes=episodes))
+def _hopper_launch_overrides(mode: str | None, episodes: int | None, scenario: str | None = None
+                             ) -> dict[str, dict]:
+    """What ``hopper launch --mode M --episodes N --scenario S`` passes each node, as {node: {param: typed value}}."""
+    args = cli._node_args(argparse.Namespace(mode=mode, episodes=episodes, scenario=scenario))
     params: dict[str, dict] = {}
     for node, ros_args in args.items():
         assert ros_args[0::2] == ["-p"] * (len(ros_args) // 2)
@@ -146,6 +147,12 @@ def test_mode_and_episodes_set_what_hopper_launch_sets(launch_tree, mode, episod
     ours = _overrides(launch_tree)(mode or "", "" if episodes is None else str(episodes))
     assert set(ours) == set(NODES)
     assert {node: p for node, p in ours.items() if p} == _hopper_launch_overrides(mode, episodes)
+
+
+@pytest.mark.parametrize("mode", [None, "lockstep", "realtime"])
+def test_scenario_sets_what_hopper_launch_sets(launch_tree, mode):
+    ours = _overrides(launch_tree)(mode or "", "", "push", True)
+    assert {node: p for node, p in ours.items() if p} == _hopper_launch_overrides(mode, None, "push")
 
 
 def test_a_bad_mode_is_refused(launch_tree):

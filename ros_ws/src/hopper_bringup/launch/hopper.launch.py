@@ -1,9 +1,10 @@
-"""``ros2 launch hopper_bringup hopper.launch.py [config:=FILE] [mode:=lockstep|realtime] [episodes:=N]``
+"""``ros2 launch hopper_bringup hopper.launch.py [config:=FILE] [mode:=lockstep|realtime] [episodes:=N] [scenario:=S]``
 
 The ROS 2 launch twin of ``hopper launch``: the same three executables, each started with
 ``--ros-args --params-file CONFIG`` (by default the installed share/hopper_bringup/config/hopper.yaml, the file
 ``hopper launch`` reads), the config checked first by the same ``load_config``, and the same overrides for
-``mode`` and ``episodes`` (empty: keep the config's values). When any node exits the whole launch stops.
+``mode``, ``episodes`` and ``scenario`` (empty: keep the config's values). When any node exits the whole launch
+stops.
 
 tests/test_launch_file.py checks this file statically (``launch`` is not installable from the PyPI wheels).
 """
@@ -25,8 +26,8 @@ NODES = {
 }
 
 
-def overrides(mode: str, episodes: str) -> dict:
-    """Per-node parameters over the config, as ``hopper launch --mode M --episodes N`` sets them."""
+def overrides(mode: str, episodes: str, scenario: str = "", scenario_has_command: bool = True) -> dict:
+    """Per-node parameters over the config, as ``hopper launch --mode M --episodes N --scenario S`` sets them."""
     params = {name: {} for name in NODES}
     if mode:
         if mode not in ("lockstep", "realtime"):
@@ -36,6 +37,10 @@ def overrides(mode: str, episodes: str) -> dict:
         params["raibert_controller"]["wait_for_gains"] = mode == "lockstep"
     if episodes:
         params["hopper_sim"]["episodes"] = int(episodes)
+    if scenario:
+        params["hopper_sim"]["scenario"] = scenario
+        if scenario_has_command and mode != "realtime":  # lockstep: each tick waits for its stamped /cmd_vel
+            params["raibert_controller"]["cmd_vel_mode"] = "stamped"
     return params
 
 
@@ -44,7 +49,15 @@ def start_nodes(context, *_args, **_kwargs):
 
     config = LaunchConfiguration("config").perform(context)
     load_config(Path(config))  # unknown nodes or parameters fail here, with one line, as in hopper launch
-    params = overrides(LaunchConfiguration("mode").perform(context), LaunchConfiguration("episodes").perform(context))
+    scenario = LaunchConfiguration("scenario").perform(context)
+    if scenario:
+        from hopper_core.task.scenarios import load_scenario
+
+        scenario_has_command = load_scenario(scenario).has_command  # an unknown one fails here, in one line
+    else:
+        scenario_has_command = False
+    params = overrides(LaunchConfiguration("mode").perform(context), LaunchConfiguration("episodes").perform(context),
+                       scenario, scenario_has_command)
     return [Node(package=package, executable=executable, name=name,
                  parameters=[config, params[name]] if params[name] else [config],
                  output="screen", on_exit=Shutdown(reason=f"{name} exited"))
@@ -57,6 +70,7 @@ def generate_launch_description():
         DeclareLaunchArgument("config", default_value=default_config, description="the graph's YAML config"),
         DeclareLaunchArgument("mode", default_value="", description="lockstep | realtime; empty: the config's"),
         DeclareLaunchArgument("episodes", default_value="", description="episodes to run; empty: the config's"),
+        DeclareLaunchArgument("scenario", default_value="", description="a scenario (name or YAML file); empty: none"),
         # as hopper launch: DDS stays on this host unless the caller chose otherwise
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
                                os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")),
