@@ -76,3 +76,18 @@ def test_a_scenario_loads_by_name_or_from_a_yaml_file_and_bad_ones_are_named(tmp
         bad.write_text(content)
         with pytest.raises(ValueError, match=says):
             load_scenario(str(bad))
+
+
+def test_soft_patches_are_drawn_only_when_asked_and_the_apex_error_is_reported():
+    soft = Scenario("soft", seed=5, patches=2, patch_friction=(0.5, 0.5), patch_stiffness=(2e4, 5e4), duration_s=3.0)
+    rigid = with_changes(soft, patch_stiffness=(0.0, 0.0))
+    _ic, config = soft.episode("heldout", 0)
+    assert all(2e4 <= b.stiffness <= 5e4 for b in config.terrain.blocks)
+    assert all(b.stiffness is None for b in rigid.episode("heldout", 0)[1].terrain.blocks)
+    with pytest.raises(ValueError, match="patch_stiffness"):
+        with_changes(soft, patch_stiffness=(-1.0, 5.0))
+    ic, config = SCENARIOS["speed"].episode("heldout", 0)
+    result = run_episode(ic, FixedGainsPolicy(), config)
+    apexes = [b.apex_height for b in result.bounds if b.index > 0 and b.complete]
+    assert len(apexes) > 10 and 0.0 < result.apex_height_rms < 0.1  # near the 0.75 m the controller regulates
+    assert result.apex_height_rms == pytest.approx(math.sqrt(sum((a - 0.75) ** 2 for a in apexes) / len(apexes)))

@@ -47,7 +47,7 @@ from hopper_experiments.stats import bootstrap_ci
 
 DESIGNED_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)))
 """27 vectors over the part of the safe ranges where this robot hops (k_foot s, kp_att 1/s, kd_att)."""
-CACHE_VERSION = "2"
+CACHE_VERSION = "3"
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,7 @@ class Outcome:
     fallen: bool
     speed_rms: float
     attitude_rms: float
+    apex_rms: float
     choices: list | None = None  # the oracle's: one row per decision (oracle_choices.CHOICE_FIELDS)
 
 
@@ -158,10 +159,10 @@ def _job(args: tuple[Scenario, tuple]) -> list:
     ic, config = scenario.episode(split, index)
     if kind == "fixed":
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
-        return [result.score, result.fallen, result.speed_rms, result.attitude_rms]
+        return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms]
     horizon, refine, _version = oracle_args  # the version is part of the cache key only
     result, chosen = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
-    return [result.score, result.fallen, result.speed_rms, result.attitude_rms,
+    return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms,
             choice_rows(_worker_sim, ic, config, chosen)]
 
 
@@ -248,6 +249,11 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
     oracle = runner.oracle(scenario, oracle_ids, tuned, config)
     fixed_on_oracle = [fixed[i] for i in oracle_ids]
 
+    def parts(label: str, outcomes: Sequence[Outcome]) -> dict[str, float]:
+        """The reward's parts, each averaged over the episodes (over the upright steps of each; m/s, rad, m)."""
+        return {f"{part}_{label}": float(np.nanmean([getattr(o, part) for o in outcomes]))
+                for part in ("speed_rms", "attitude_rms", "apex_rms")}
+
     def stats(outcomes: Sequence[Outcome]) -> tuple[float, int, float]:
         scores = np.array([o.score for o in outcomes])
         falls = np.array([o.fallen for o in outcomes])
@@ -266,9 +272,11 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
     for label, outcomes in (("hand_tuned", hand), ("best_fixed", fixed), ("oracle_operating_point", operating)):
         atr, falls, nonfall = stats(outcomes)
         out |= {f"atr_{label}": atr, f"falls_{label}": falls, f"nonfall_score_{label}": nonfall,
-                f"speed_rms_{label}": float(np.nanmean([o.speed_rms for o in outcomes]))}
+                **parts(label, outcomes)}
     atr, falls, nonfall = stats(oracle)
     out |= {"atr_oracle_per_bound": atr, "falls_oracle_per_bound": falls, "nonfall_score_oracle_per_bound": nonfall,
+            **parts("oracle_per_bound", oracle), **parts("best_fixed_on_oracle_subset", fixed_on_oracle),
+            "nonfall_score_best_fixed_on_oracle_subset": stats(fixed_on_oracle)[2],
             "atr_best_fixed_on_oracle_subset": float(f_scores.mean()),
             "falls_best_fixed_on_oracle_subset": int(f_falls.sum()),
             "diff_oracle_per_bound_vs_best_fixed": diff, "diff_oracle_per_bound_vs_best_fixed_ci_low": low,
@@ -370,6 +378,16 @@ def table(summary: dict[str, Any]) -> str:
             f"{r['atr_best_fixed_on_oracle_subset']:.1f} ({r['falls_best_fixed_on_oracle_subset']}) | "
             f"{r['diff_oracle_per_bound_vs_best_fixed']:.1f} [{r['diff_oracle_per_bound_vs_best_fixed_ci_low']:.1f}, "
             f"{r['diff_oracle_per_bound_vs_best_fixed_ci_high']:.1f}] | {'yes' if r['qualifies'] else 'no'} |")
+    rows += ["", "The reward's parts on the oracle's subset, best fixed gains -> per-bound oracle (means over "
+             "episodes; the score of the episodes that did not fall; speed, attitude and apex-height RMS errors):", "",
+             "| scenario | non-fall score | speed RMS, m/s | attitude RMS, deg | apex height RMS, cm |",
+             "|---|---:|---:|---:|---:|"]
+    for name, r in summary["scenarios"].items():
+        def pair(key: str, scale: float = 1.0, r: dict = r) -> str:
+            a, b = r.get(f"{key}_best_fixed_on_oracle_subset"), r.get(f"{key}_oracle_per_bound")
+            return "-" if a is None or b is None else f"{a * scale:.2f} -> {b * scale:.2f}"
+        rows.append(f"| {name} | {pair('nonfall_score')} | {pair('speed_rms')} | "
+                    f"{pair('attitude_rms', math.degrees(1))} | {pair('apex_rms', 100.0)} |")
     return "\n".join(rows)
 
 

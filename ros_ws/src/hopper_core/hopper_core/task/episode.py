@@ -91,6 +91,7 @@ class EpisodeResult:
     max_steps: int = EPISODE_STEPS  # reward steps the episode would have had without a fall
     speed_error_sq: float = 0.0  # sum over the upright steps of |v - v_cmd|^2, (m/s)^2
     attitude_sq: float = 0.0  # sum over the upright steps of roll^2 + pitch^2, rad^2
+    apex_target: float = 0.75  # m, the body height the controller regulates the top of each flight to
 
     @property
     def score(self) -> float:
@@ -106,6 +107,15 @@ class EpisodeResult:
     def attitude_rms(self) -> float:
         """RMS body tilt (roll and pitch together) over the upright steps, rad."""
         return float(np.sqrt(self.attitude_sq / self.steps)) if self.steps else float("nan")
+
+    @property
+    def apex_height_rms(self) -> float:
+        """RMS error of the flight apex heights against the controller's target, m, over the complete bounds after
+        the release (bound 0's apex is the drop)."""
+        apexes = [b.apex_height for b in self.bounds if b.index > 0 and b.complete]
+        if not apexes:
+            return float("nan")
+        return float(np.sqrt(np.mean((np.array(apexes) - self.apex_target) ** 2)))
 
     def column(self, name: str) -> np.ndarray:
         """One column of the recorded trajectory."""
@@ -303,7 +313,7 @@ class Episode:
         return EpisodeResult(total_reward=self.total, steps=self.step, fallen=self.fallen,
                              bounds=self.tracker.records, fall_time=self.fall_time, trajectory=trajectory,
                              max_steps=self.config.max_steps, speed_error_sq=self.speed_error_sq,
-                             attitude_sq=self.attitude_sq)
+                             attitude_sq=self.attitude_sq, apex_target=self.config.controller.target_apex_height)
 
 
 TickHook = Callable[[Episode, Tick, Gains], None]

@@ -62,9 +62,10 @@ class Scenario:
     block_length: Range = (0.5, 1.5)  # m
     block_gap: Range = (0.3, 1.0)  # m
     slope_share: float = 0.0  # of the blocks that are slopes (from the ground up to their height, then a step down)
-    # ground patches ahead: low friction or soft ground
+    # ground patches ahead: low friction and / or soft ground
     patches: int = 0
     patch_friction: Range = (1.0, 1.0)
+    patch_stiffness: Range = (0.0, 0.0)  # N/m of the patch's contact (soft ground); (0, 0): as rigid as the ground
     patch_length: Range = (0.5, 1.5)  # m
     # payload put on the body at a uniform time
     payload_kg: Range = (0.0, 0.0)
@@ -84,6 +85,8 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: command_speed is at most {MAX_SPEED} m/s")
         if self.duration_s < 1.0 or min(self.command_changes, self.pushes, self.blocks, self.patches) < 0:
             raise ValueError(f"scenario {self.name}: duration_s >= 1 and counts >= 0 are needed")
+        if self.patch_stiffness != (0.0, 0.0) and self.patch_stiffness[0] <= 0:
+            raise ValueError(f"scenario {self.name}: patch_stiffness is N/m > 0 (or (0, 0): rigid)")
         if not 0.0 <= self.slope_share <= 1.0 or not 0.0 <= self.wear_level[0] <= self.wear_level[1] <= 1.0:
             raise ValueError(f"scenario {self.name}: slope_share and wear_level lie in [0, 1]")
         WearProfile.parse(self.wear)  # a bad profile fails here, naming the problem
@@ -172,7 +175,9 @@ class Scenario:
         for _ in range(self.patches):
             x += float(rng.uniform(*self.block_gap))
             length = float(rng.uniform(*self.patch_length))
-            pieces.append(patch(x, x + length, friction=float(rng.uniform(*self.patch_friction))))
+            friction = float(rng.uniform(*self.patch_friction))
+            soft = float(rng.uniform(*self.patch_stiffness)) if self.patch_stiffness != (0.0, 0.0) else None
+            pieces.append(patch(x, x + length, friction=friction, stiffness=soft))
             x += length
         return Terrain(tuple(pieces))
 
