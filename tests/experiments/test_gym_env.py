@@ -21,9 +21,9 @@ from hopper_experiments.gym_env import DEFAULT_CANDIDATES, ENV_ID, HopperGainEnv
 # A release the hand-tuned gains hop through for 5 s, and that the clipped extreme action drops in ~0.5 s.
 THROWN = InitialCondition(roll=0.1, pitch=-0.15, drop_height=0.2, vx=0.4, vy=-0.3)
 
-# check_env's advice we do not take, on purpose: the action Box is the gains' physical range (wrap with
-# RescaleAction for [-1, 1]), and the state's speeds have no honest finite bound.
-KNOWN_ADVICE = (".*For Box action spaces, we recommend", ".*A Box observation space (minimum|maximum) value is")
+# check_env's advice that action_type="box" does not take, on purpose: its Box is the gains' physical range (the
+# default, "normalized", is the [-1, 1] the checker asks for)
+KNOWN_ADVICE = {"box": (".*For Box action spaces, we recommend",), "normalized": (), "discrete": ()}
 
 
 @pytest.fixture
@@ -45,13 +45,14 @@ def run(env: gymnasium.Env, actions, **reset_kwargs):
             return np.array(observations), np.array(rewards), (terminated, truncated, info | {"reset": reset_info})
 
 
-@pytest.mark.parametrize("action_type", ["box", "discrete"])
-def test_check_env_passes(action_type):
-    e = gymnasium.make(ENV_ID, action_type=action_type)
+@pytest.mark.parametrize("action_type", ["normalized", "box", "discrete"])
+@pytest.mark.parametrize("scenario", [None, "push"])
+def test_check_env_passes(action_type, scenario):
+    e = gymnasium.make(ENV_ID, action_type=action_type, scenario=scenario)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")  # any other warning of the checker fails the test
-            for advice in KNOWN_ADVICE:
+            for advice in KNOWN_ADVICE[action_type]:
                 warnings.filterwarnings("ignore", message=advice)
             check_env(e.unwrapped)  # with a spec: also checks make-from-spec and a double close
     finally:
@@ -195,7 +196,7 @@ def test_a_scenario_episode_in_the_env_is_the_in_process_one_with_the_operating_
     from hopper_core.task.scenarios import SCENARIOS
 
     scenario = SCENARIOS["speed"]
-    env = HopperGainEnv(scenario="speed")
+    env = HopperGainEnv(action_type="box", scenario="speed")
     try:
         assert env.observation_space.shape == (8,)
         observations, rewards, (_terminated, _truncated, info) = run(
@@ -217,3 +218,23 @@ def test_a_scenario_episode_in_the_env_is_the_in_process_one_with_the_operating_
         HopperGainEnv(scenario="speed", config=config)
     with pytest.raises(ValueError, match="unknown scenario 'sped'"):
         HopperGainEnv(scenario="sped")
+
+
+def test_the_normalized_action_spans_the_safe_ranges_and_scores_as_the_gains_it_stands_for():
+    low, high = gain_bounds()
+    env = HopperGainEnv()
+    try:
+        assert env.action_space.low.tolist() == [-1.0] * 3 and env.action_space.high.tolist() == [1.0] * 3
+        assert env.gains_for(np.array([-1.0, -1.0, -1.0])).as_array().tolist() == low.tolist()
+        assert env.gains_for(np.array([1.0, 5.0, 1.0])).as_array().tolist() == high.tolist()  # clipped to 1
+        action = env.action_for(HAND_TUNED)
+        np.testing.assert_allclose(env.gains_for(action).as_array(), HAND_TUNED.as_array(), rtol=1e-12)
+        with pytest.raises(ValueError, match="finite"):
+            env.gains_for(np.array([np.nan, 0.0, 0.0]))
+        _obs, rewards, (_t, _tr, info) = run(env, lambda i: action, seed=5)
+        gains = env.gains_for(action)
+        expected = run_episode(info["reset"]["initial_condition"], FixedGainsPolicy(gains))
+        assert rewards.sum() == pytest.approx(expected.total_reward, abs=1e-9)
+        assert env.observation_space.contains(_obs[-1])
+    finally:
+        env.close()

@@ -18,12 +18,14 @@ imports it for you.
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, Literal
 
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from hopper_core.control.command import MAX_SPEED
 from hopper_core.control.controller import RaibertController
 from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
 from hopper_core.control.policy import STATE_NAMES, BoundRecord, scheduler_state
@@ -43,13 +45,22 @@ DEFAULT_CANDIDATES = np.array([HAND_TUNED.as_array() * s for s in (
 """Discrete actions by default: the hand-tuned gains (index 0), then each gain alone halved and doubled."""
 
 
+OBSERVATION_LIMITS = {"xdot": 5.0, "ydot": 5.0, "theta_body": math.pi / 2, "phi_body": math.pi / 2,
+                      "theta_hip": math.pi / 2, "phi_hip": math.pi / 2, "cmd_vx": MAX_SPEED, "cmd_vy": MAX_SPEED}
+"""+- bounds of each observation (m/s, rad): beyond them the robot has fallen (tilt past 60 deg, hips past their
+stops) or is far outside anything it can do; an observation is clipped to them, so it always lies in the space."""
+ActionType = Literal["normalized", "box", "discrete"]
+
+
 class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
     """Choose the controller gains of each bound of a hopper episode.
 
-    ``action_type="box"``: the action is the gain vector, inside :func:`~hopper_core.control.gains.gain_bounds`;
-    values outside are clipped to it (as every scheduler's are, :meth:`Gains.clipped`) and non-finite
-    values raise ``ValueError``. ``action_type="discrete"``: the action indexes ``candidates`` (C, 3),
-    default :data:`DEFAULT_CANDIDATES`.
+    ``action_type="normalized"`` (the default, what deep-RL libraries expect): the action is in [-1, 1] per gain,
+    rescaled linearly to its safe range (:func:`~hopper_core.control.gains.gain_bounds`; -1 the lowest, 1 the
+    highest value); values outside [-1, 1] are clipped. ``action_type="box"``: the action is the gain vector itself,
+    inside the safe ranges; values outside are clipped to them (as every scheduler's are, :meth:`Gains.clipped`).
+    Non-finite values raise ``ValueError``. ``action_type="discrete"``: the action indexes ``candidates`` (C, 3),
+    default :data:`DEFAULT_CANDIDATES`. Observations lie in :data:`OBSERVATION_LIMITS` (clipped to them).
 
     ``reset`` draws the release from the training distribution (tilt, drop height and a sideways throw
     of sd :data:`SET_SPEED_SD`), seeded from the env's ``np_random``; ``options={"initial_condition": ic}``
@@ -61,7 +72,7 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}  # headless: no rendering
 
-    def __init__(self, action_type: Literal["box", "discrete"] = "box", candidates: np.ndarray | None = None,
+    def __init__(self, action_type: ActionType = "normalized", candidates: np.ndarray | None = None,
                  config: EpisodeConfig | None = None, scenario: Scenario | str | None = None,
                  split: Split = "train") -> None:
         if scenario is not None and config is not None:
@@ -70,11 +81,13 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
         self.split: Split = split
         self.config = config if config is not None else EpisodeConfig()
         low, high = gain_bounds()
-        if action_type == "box":
+        self._low, self._high = low, high
+        self.candidates: np.ndarray | None = None
+        if action_type in ("box", "normalized"):
             if candidates is not None:
                 raise ValueError("candidates are for action_type='discrete'")
-            self.candidates: np.ndarray | None = None
-            self.action_space = spaces.Box(low, high, dtype=np.float64)
+            self.action_space = (spaces.Box(low, high, dtype=np.float64) if action_type == "box"
+                                 else spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float64))
         elif action_type == "discrete":
             cands = np.array(DEFAULT_CANDIDATES if candidates is None else candidates, dtype=np.float64)
             if cands.ndim != 2 or cands.shape[1] != 3 or len(cands) == 0:
@@ -84,10 +97,11 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
             self.candidates = cands
             self.action_space = spaces.Discrete(len(cands))
         else:
-            raise ValueError(f"action_type must be 'box' or 'discrete', got {action_type!r}")
+            raise ValueError(f"action_type must be 'normalized', 'box' or 'discrete', got {action_type!r}")
         self.action_type = action_type
-        size = len(STATE_NAMES) + (2 if self.scenario is not None else 0)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
+        names = (*STATE_NAMES, *(("cmd_vx", "cmd_vy") if self.scenario is not None else ()))
+        self._limit = np.array([OBSERVATION_LIMITS[n] for n in names])
+        self.observation_space = spaces.Box(-self._limit, self._limit, dtype=np.float64)
         self.sim: HopperSim | None = HopperSim(self.config.robot)
         self.episode: Episode | None = None  # the running episode (its result() once it is over)
         self._controller = RaibertController(self.config.controller)
@@ -95,9 +109,21 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
 
     def gains_for(self, action: np.ndarray | int) -> Gains:
         """The gains an action stands for (Box: clipped to the safe ranges; Discrete: the candidate)."""
-        if self.candidates is None:
-            return Gains.clipped(np.asarray(action, dtype=np.float64))
-        return Gains.from_array(self.candidates[int(action)])
+        if self.action_type == "discrete":
+            assert self.candidates is not None
+            return Gains.from_array(self.candidates[int(action)])
+        values = np.asarray(action, dtype=np.float64)
+        if self.action_type == "normalized":
+            if not np.all(np.isfinite(values)):
+                raise ValueError(f"gains must be finite, got {values!r}")
+            values = self._low + (np.clip(values, -1.0, 1.0) + 1.0) / 2.0 * (self._high - self._low)
+        return Gains.clipped(values)
+
+    def action_for(self, gains: Gains) -> np.ndarray:
+        """The action that stands for ``gains`` (normalized: in [-1, 1]; box: the gains themselves)."""
+        if self.action_type == "normalized":
+            return 2.0 * (gains.as_array() - self._low) / (self._high - self._low) - 1.0
+        return gains.as_array()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -125,9 +151,8 @@ class HopperGainEnv(gymnasium.Env[np.ndarray, np.ndarray | np.int64]):
 
     def _observe(self, decision: Decision) -> np.ndarray:
         """The decision's state, with the operating point when a scenario runs."""
-        if self.scenario is None:
-            return decision.state.copy()
-        return np.concatenate([decision.state, decision.command])
+        values = decision.state if self.scenario is None else np.concatenate([decision.state, decision.command])
+        return np.clip(values, -self._limit, self._limit)
 
     def step(self, action: np.ndarray | int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Run one bound with the gains of ``action``: from this decision up to the next, a fall, or the end."""
