@@ -2,7 +2,8 @@
 
 Per scenario, on its held-out episodes:
 
-* **hand-tuned** gains, and the **best fixed** gains (CMA-ES on training episodes, the budget a learner gets);
+* **hand-tuned** gains, and the **best fixed** gains (CMA-ES on training episodes, the budget a learner gets, then
+  the best on further training episodes of the CMA-ES optimum, the hand-tuned gains and the best grid vectors);
 * an **operating-point oracle**: the best vector of a designed grid per operating point (the scenario's main
   drawn context: command speed, push size, block height, payload, patch friction or wear level, in three buckets
   cut at the training episodes' terciles), chosen on training episodes and told the context on held-out ones;
@@ -58,6 +59,8 @@ class HeadroomConfig:
     n_train: int = 15  # training episodes for the operating-point oracle's choice (every grid vector on each)
     cma_budget: int = 294  # training episodes CMA-ES may spend (7 generations of 7 candidates x 6 episodes)
     cma_batch: int = 6  # training episodes per candidate and generation (common random numbers)
+    n_finalists: int = 3  # the best grid vectors on the training episodes that compete for the best fixed gains
+    n_select: int = 40  # further training episodes on which the finalists are compared
     horizon: int = 2  # bounds each oracle candidate is played, holding its gains
     refine: int = 8  # candidates (the best after one bound) played over the whole horizon
     min_gain: float = 5.0  # points per 500 steps
@@ -69,7 +72,7 @@ class HeadroomConfig:
     def quick(cls) -> HeadroomConfig:
         """A tiny run for tests (numbers not meaningful)."""
         return cls(scenarios=("push", "payload"), n_heldout=4, n_oracle=2, n_train=2, cma_budget=12, cma_batch=2,
-                   duration_s=3.0)
+                   n_finalists=1, n_select=2, duration_s=3.0)
 
 
 # --- running episodes, cached ---
@@ -161,13 +164,14 @@ def _job(args: tuple[Scenario, tuple]) -> list:
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
         return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms]
     horizon, refine, _version = oracle_args  # the version is part of the cache key only
-    result, chosen = oracle_episode(_worker_sim, ic, config, (*DESIGNED_GRID, gains), horizon, refine)
+    grid = tuple(dict.fromkeys((*DESIGNED_GRID, gains)))  # the best fixed gains may be a grid vector
+    result, chosen = oracle_episode(_worker_sim, ic, config, grid, horizon, refine)
     return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms,
             choice_rows(_worker_sim, ic, config, chosen)]
 
 
 # --- the baselines ---
-def best_fixed(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> Gains:
+def cma_gains(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> Gains:
     """CMA-ES over the gains (scaled to [0, 1]) on training episodes, from the hand-tuned gains."""
     import cma
 
@@ -182,6 +186,23 @@ def best_fixed(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> Ga
         used += es.popsize * config.cma_batch
         generation += 1
     return from_unit(es.result.xfavorite)
+
+
+def best_fixed(runner: Runner, scenario: Scenario, config: HeadroomConfig, candidates: Sequence[Gains],
+               train_means: np.ndarray) -> tuple[Gains, dict[str, Any]]:
+    """The best fixed gains: of the CMA-ES optimum, the hand-tuned gains and the best grid vectors on the
+    training episodes (``train_means`` of ``candidates``), the one that scores best on ``n_select`` further
+    training episodes. CMA-ES on a few episodes per candidate can end worse than where it started (falls are
+    noisy): this keeps the baseline honest, the gains the oracle must beat the best a fixed tuner finds."""
+    finalists = list(dict.fromkeys([candidates[-2], HAND_TUNED, *(candidates[i] for i in
+                                                                  np.argsort(-train_means)[:config.n_finalists])]))
+    validation = list(range(2000, 2000 + config.n_select))
+    means = [float(np.mean([o.score for o in row])) for row in runner.fixed(scenario, "train", validation, finalists)]
+    best = finalists[int(np.argmax(means))]
+    source = "cma" if best == candidates[-2] else "hand_tuned" if best == HAND_TUNED else "grid"
+    return best, {"best_fixed_source": source, "cma_gains": candidates[-2].as_dict(),
+                  "best_fixed_selection": [{"gains": g.as_dict(), "train_score": m} for g, m in
+                                           zip(finalists, means, strict=True)]}
 
 
 def heldout_fingerprint(scenario: Scenario, n: int) -> str:
@@ -227,19 +248,21 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
     rng = np.random.default_rng([config.seed, scenario.seed])
     oracle_ids = sorted(int(i) for i in rng.choice(config.n_heldout, size=min(config.n_oracle, config.n_heldout),
                                                    replace=False))
-    tuned = best_fixed(runner, scenario, config)
-    hand, fixed = runner.fixed(scenario, "heldout", heldout, [HAND_TUNED, tuned])
-    # operating-point oracle: the best grid vector per context tercile, chosen on training episodes
+    # every vector of the grid, the CMA-ES optimum and the hand-tuned gains on the same training episodes: for
+    # the choice of the best fixed gains and of the operating-point oracle's vectors
     train = list(range(config.n_train))
-    grid = [*DESIGNED_GRID, tuned]
+    grid = [*DESIGNED_GRID, cma_gains(runner, scenario, config), HAND_TUNED]
     train_scores = np.array([[o.score for o in row] for row in runner.fixed(scenario, "train", train, grid)])
+    tuned, selection = best_fixed(runner, scenario, config, grid, train_scores.mean(axis=1))
+    hand, fixed = runner.fixed(scenario, "heldout", heldout, [HAND_TUNED, tuned])
+    # operating-point oracle: the best of those vectors per context tercile, chosen on the training episodes
     train_ctx = np.array([operating_point(scenario, "train", i) for i in train])
     cuts = np.unique(np.quantile(train_ctx, [1 / 3, 2 / 3]))
     train_bucket = buckets(train_ctx, cuts)
     choice = {}
     for b in range(len(cuts) + 1):
         mask = train_bucket == b
-        choice[b] = int(np.argmax(train_scores[:, mask].mean(axis=1))) if mask.any() else len(grid) - 1
+        choice[b] = int(np.argmax(train_scores[:, mask].mean(axis=1))) if mask.any() else grid.index(tuned)
     held_bucket = buckets(np.array([operating_point(scenario, "heldout", i) for i in heldout]), cuts)
     op_scores = {}
     for v in set(choice.values()):  # each held-out episode with the vector of its context's bucket
@@ -265,7 +288,7 @@ def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[
     fall_diff, fall_low, fall_high = paired(f_falls, o_falls)  # falls the oracle avoids, per episode
     qualifies = bool((diff >= config.min_gain and low > 0) or (
         f_falls.sum() > 0 and fall_diff >= config.min_fall_cut * f_falls.mean() and fall_low > 0))
-    out: dict[str, Any] = {"n_heldout": config.n_heldout, "n_oracle": len(oracle_ids),
+    out: dict[str, Any] = {"n_heldout": config.n_heldout, "n_oracle": len(oracle_ids), **selection,
                            "heldout_fingerprint": heldout_fingerprint(scenario, config.n_heldout),
                            "scenario": scenario.to_dict(),
                            "best_fixed_gains": tuned.as_dict()}

@@ -187,7 +187,10 @@ class Scenario:
         return (PayloadChange(float(rng.uniform(1.0, self.duration_s - 1.0)), float(rng.uniform(*self.payload_kg))),)
 
 
-SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
+SUITE_DURATION_S = 8.0
+"""Episodes of the suite last 8 s: time for 4 command changes or 5 pushes, and what the per-bound oracle costs
+(``make headroom`` within its hour on two cores)."""
+SCENARIOS: dict[str, Scenario] = {s.name: replace(s, duration_s=SUITE_DURATION_S) for s in (
     Scenario("speed", seed=1, command_changes=4, command_speed=(0.0, 1.2), command_heading_deg=(-45.0, 45.0)),
     Scenario("push", seed=2, pushes=5, push_size=(0.4, 0.9), command_speed=(0.0, 0.5)),
     Scenario("terrain", seed=3, blocks=4, block_height=(0.02, 0.06), slope_share=0.3, command_speed=(0.4, 0.8)),
