@@ -173,7 +173,7 @@ class SchedulerNode(Node):
             return
         if bound.done:
             return
-        gains = self.policy.choose(bound.state, bound.bound)
+        gains = self.policy.choose_at(bound.state, bound.bound, bound.command)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
 
     def _learn(self, learner: OnlineLearner, bound: hi.BoundMessage) -> None:

@@ -49,6 +49,7 @@ class BoundRecord:
     apex_pitch: float  # rad, body pitch at that apex
     fallen: bool  # the robot fell during this bound
     complete: bool  # the bound ended at a liftoff (not at a fall or the end of the episode)
+    command: tuple[float, float] = (0.0, 0.0)  # the operating point at the decision: the speed command, m/s
 
 
 class GainsPolicy:
@@ -59,6 +60,12 @@ class GainsPolicy:
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         raise NotImplementedError
+
+    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
+        """The gains for a decision at this operating point (the speed command in force, m/s). The report's
+        policies see only the 6-D state (this calls :meth:`choose`); a schedule over the operating point
+        overrides this."""
+        return self.choose(state, bound)
 
     def end_bound(self, record: BoundRecord) -> None:
         """Called when a bound ends (at the next decision, a fall, or the end of the episode)."""

@@ -133,12 +133,13 @@ class BoundTracker:
         self.records: list[BoundRecord] = []
         self._open: dict | None = None
 
-    def start(self, obs: Observation, state: np.ndarray, gains: Gains, step: int) -> None:
-        """Open a bound at a decision."""
+    def start(self, obs: Observation, state: np.ndarray, gains: Gains, step: int,
+              command: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Open a bound at a decision (``command``: the operating point then)."""
         self._open = {
             "episode_step": step, "index": len(self.records), "start_time": obs.time, "state": state,
             "gains": gains, "reward": 0.0, "steps": 0, "apex_height": -np.inf, "apex_vx": 0.0, "apex_vy": 0.0,
-            "apex_roll": 0.0, "apex_pitch": 0.0,
+            "apex_roll": 0.0, "apex_pitch": 0.0, "command": command,
         }
 
     def update(self, obs: Observation) -> set[str]:
@@ -250,7 +251,7 @@ class Episode:
         """Open the bound of the pending decision with these gains."""
         if self._pending is None or self._true is None:
             raise RuntimeError("no decision is pending")
-        self.tracker.start(self._true, self._pending.state, gains, self.step)
+        self.tracker.start(self._true, self._pending.state, gains, self.step, self._pending.command)
         if self._pending.bound == 0:
             self.tracker.update(self._true)  # the release is bound 0's first sample (and its apex)
         self._pending = None
@@ -350,7 +351,7 @@ def run_episode(
             if tick.closed is not None:
                 policy.end_bound(tick.closed)
             if tick.decision is not None:
-                gains = policy.choose(tick.decision.state, tick.decision.bound)
+                gains = policy.choose_at(tick.decision.state, tick.decision.bound, tick.decision.command)
                 controller.set_gains(gains)
                 run.decide(gains)
             if tick.command is not None:

@@ -157,7 +157,7 @@ def same_choices(policy: GainsPolicy, episode: EpisodeResult) -> bool:
     If it would, running it from the same start gives the same episode bit for bit (the simulation is
     deterministic, and each decision fixes the trajectory up to the next decision).
     """
-    return all(policy.choose(b.state, b.index) == b.gains for b in episode.bounds)
+    return all(policy.choose_at(b.state, b.index, b.command) == b.gains for b in episode.bounds)
 
 
 def evaluate_deterministic(

@@ -1,0 +1,143 @@
+"""Tree-based fitted Q iteration over a designed candidate set (Ernst, Geurts and Wehenkel 2005).
+
+Q(s, a) is an ensemble of extremely randomised trees over the features of the decision and the candidate's gains
+(scaled to [0, 1] over the safe ranges). Each iteration refits every target at once,
+
+    y = r + gamma^n max_a' Q(s', a')      for a bound of n reward steps that did not end in a fall,
+    y = r                                 for a bound that ended in one (the rest of the episode is lost),
+
+with ``gamma`` per 10 ms reward step, so a long bound is discounted as much as the steps it takes (a per-decision
+discount with a bound-summed reward prefers long bounds). The last bound of an episode that ran to its end has no
+next decision and is left out, as in :mod:`hopper_core.learning.batch`.
+
+The features are what a scheduler measures at a liftoff, with the operating point in them: the speed error
+(v - v_cmd along x and y, m/s), the commanded speed, body pitch and roll, hip pitch and roll (rad). A scenario's
+context the robot is not told (a push, a payload, a slippery patch) shows in them only through its effect.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hopper_core.control.gains import Gains, gain_bounds
+from hopper_core.control.policy import GainsPolicy
+from hopper_core.task.episode import EpisodeResult
+
+FEATURE_NAMES = ("speed_error_x", "speed_error_y", "command_speed", "pitch", "roll", "hip_pitch", "hip_roll")
+
+
+def decision_features(states: np.ndarray, commands: np.ndarray) -> np.ndarray:
+    """Features (n, 7) of decisions from their 6-D states (n, 6) and speed commands (n, 2)."""
+    states, commands = np.atleast_2d(states), np.atleast_2d(commands)
+    error = states[:, :2] - commands
+    return np.column_stack([error, np.hypot(commands[:, 0], commands[:, 1]), states[:, 2:6]])
+
+
+def unit_gains(gains: np.ndarray) -> np.ndarray:
+    """Gains (.., 3) scaled to [0, 1] over the safe ranges."""
+    low, high = gain_bounds()
+    return (np.asarray(gains, dtype=float) - low) / (high - low)
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """Bounds as semi-MDP transitions, in features."""
+
+    features: np.ndarray  # (M, 7)
+    actions: np.ndarray  # (M, 3) the gains used
+    rewards: np.ndarray  # (M,) the bound's summed reward
+    steps: np.ndarray  # (M,) its reward steps
+    next_features: np.ndarray  # (M, 7) at the next decision (zeros after a fall)
+    fell: np.ndarray  # (M,) bool
+
+    def __len__(self) -> int:
+        return len(self.rewards)
+
+
+def transitions(results: Sequence[EpisodeResult]) -> Transitions:
+    """Every bound of these episodes that has a next decision or ended in a fall."""
+    rows = []
+    for result in results:
+        bounds = result.bounds
+        for b, nxt in zip(bounds, [*bounds[1:], None], strict=True):
+            if b.fallen or nxt is not None:
+                after = np.zeros(7) if nxt is None else decision_features(nxt.state, np.array(nxt.command))[0]
+                rows.append((decision_features(b.state, np.array(b.command))[0], b.gains.as_array(), b.reward,
+                             b.steps, after, b.fallen))
+    if not rows:
+        raise ValueError("no usable transitions in these episodes")
+    f, a, r, n, f2, fell = (np.array(c) for c in zip(*rows, strict=True))
+    return Transitions(f.astype(float), a.astype(float), r.astype(float), n.astype(float), f2.astype(float),
+                       fell.astype(bool))
+
+
+@dataclass
+class TreeFQI:
+    """Q over (features, candidate gains) by extra-trees regression, refitted ``iterations`` times."""
+
+    candidates: np.ndarray  # (C, 3) the gains it chooses among
+    gamma: float = 0.99  # per 10 ms reward step (a horizon of about 1 s, two bounds)
+    iterations: int = 15
+    n_estimators: int = 30
+    min_samples_leaf: int = 10
+    seed: int = 0
+    _model: object | None = field(default=None, repr=False)
+
+    def _inputs(self, features: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        return np.column_stack([features, unit_gains(actions)])
+
+    def q_values(self, features: np.ndarray) -> np.ndarray:
+        """Q of every candidate at each of these decisions, (n, C)."""
+        if self._model is None:
+            raise RuntimeError("fit() first")
+        features = np.atleast_2d(features)
+        n, c = len(features), len(self.candidates)
+        rows = self._inputs(np.repeat(features, c, axis=0), np.tile(self.candidates, (n, 1)))
+        return self._model.predict(rows).reshape(n, c)
+
+    def fit(self, data: Transitions) -> TreeFQI:
+        from sklearn.ensemble import ExtraTreesRegressor
+
+        inputs = self._inputs(data.features, data.actions)
+        discount = np.where(data.fell, 0.0, self.gamma ** data.steps)
+        targets = data.rewards.copy()
+        for _ in range(self.iterations):
+            model = ExtraTreesRegressor(n_estimators=self.n_estimators, min_samples_leaf=self.min_samples_leaf,
+                                        random_state=self.seed)
+            self._model = model.fit(inputs, targets)
+            targets = data.rewards + discount * self.q_values(data.next_features).max(axis=1)
+        return self
+
+
+class GreedyFQIPolicy(GainsPolicy):
+    """The candidate with the highest Q at each decision."""
+
+    def __init__(self, q: TreeFQI) -> None:
+        self.q = q
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.choose_at(state, bound, (0.0, 0.0))
+
+    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
+        values = self.q.q_values(decision_features(state, np.array(command)))[0]
+        return Gains.from_array(self.q.candidates[int(np.argmax(values))])
+
+
+class ExplorePolicy(GainsPolicy):
+    """Data collection: the ``base`` gains, and with probability ``epsilon`` a uniformly drawn candidate instead,
+    seeded by (seed, episode)."""
+
+    def __init__(self, candidates: np.ndarray, base: Gains, epsilon: float = 0.5, seed: int = 0) -> None:
+        self.candidates, self.base, self.epsilon, self.seed = np.asarray(candidates), base, epsilon, seed
+        self.rng = np.random.default_rng(seed)
+
+    def begin_episode(self, episode: int) -> None:
+        self.rng = np.random.default_rng([self.seed, episode])
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        if self.rng.random() < self.epsilon:
+            return Gains.from_array(self.candidates[self.rng.integers(len(self.candidates))])
+        return self.base
