@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear headroom lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom learn lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -43,6 +43,10 @@ wear: $(STAMP)
 # How much a gain schedule could win per scenario, before any learning: results/scenarios/ (headroom.json, .md).
 headroom: $(STAMP)
 	$(VENV)/bin/hopper headroom --out results/scenarios
+
+# Learned schedules on the scenarios against the best fixed gains and the oracle: results/scenarios/learning.json.
+learn: $(STAMP)
+	$(VENV)/bin/hopper learn --out results/scenarios
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -469,7 +469,7 @@ def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
 
 PASS_THROUGH = {"reproduce": "hopper_experiments.reproduce", "plot": "hopper_bringup.run_plots",
                 "wear": "hopper_experiments.wear", "render": "hopper_experiments.render",
-                "headroom": "hopper_experiments.headroom"}
+                "headroom": "hopper_experiments.headroom", "learn": "hopper_experiments.learn"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
@@ -521,6 +521,7 @@ def parser() -> argparse.ArgumentParser:
     bag.set_defaults(func=cmd_bag)
 
     for name, text in (("headroom", "how much a gain schedule could win per scenario (hopper headroom --help)"),
+                       ("learn", "learned schedules on the scenarios against the headroom (hopper learn --help)"),
                        ("plot", "PNG pictures of a recorded run (hopper plot --help)"),
                        ("wear", "adaptation under wear: fixed, frozen and online schedules (hopper wear --help)"),
                        ("render", "a GIF of one episode, headless (hopper render --help)")):

@@ -45,13 +45,16 @@ class Evaluation:
 
 _worker_sim: Simulator | None = None
 
-Job = tuple[int, InitialCondition, GainsPolicy]
-"""One episode to run: (episode index given to the policy, initial condition, policy)."""
+Job = tuple[int, InitialCondition, GainsPolicy] | tuple[int, InitialCondition, GainsPolicy, EpisodeConfig]
+"""One episode to run: (episode index given to the policy, initial condition, policy[, its own configuration,
+as a scenario's episodes have])."""
 
 
 def _episode_job(args: tuple[Job, EpisodeConfig]) -> EpisodeResult:
     global _worker_sim
-    (index, ic, policy), config = args
+    job, config = args
+    index, ic, policy = job[:3]
+    config = job[3] if len(job) > 3 else config
     if _worker_sim is None:
         from hopper_core.robot.sim import HopperSim
 
@@ -74,8 +77,10 @@ def run_jobs(jobs: Sequence[Job], config: EpisodeConfig | None = None, workers: 
 
             with HopperSim(config.robot) as sim:
                 results = []
-                for index, ic, policy in jobs:
-                    results.append(run_episode(ic, policy, config, sim=sim, episode=index))
+                for job in jobs:
+                    index, ic, policy = job[:3]
+                    own = job[3] if len(job) > 3 else config
+                    results.append(run_episode(ic, policy, own, sim=sim, episode=index))
                     bar.update(1)
                 return results
         # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
