@@ -63,6 +63,7 @@ class HeadroomConfig:
     n_select: int = 40  # further training episodes on which the finalists are compared
     horizon: int = 2  # bounds each oracle candidate is played, holding its gains
     refine: int = 8  # candidates (the best after one bound) played over the whole horizon
+    tail: int = 2  # bounds of the best fixed gains after the horizon, for the 3 best and the best fixed gains
     min_gain: float = 5.0  # points per 500 steps
     min_fall_cut: float = 0.2  # of the best fixed gains' falls
     seed: int = 0
@@ -125,7 +126,7 @@ class Runner:
         import hopper_experiments.oracle_choices as choices_module
 
         digest = _digest(oracle_module, choices_module)  # tail: the best fixed gains, added to the grid
-        jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine, digest) for i in indices]
+        jobs = [("oracle", "heldout", i, tail, config.horizon, config.refine, config.tail, digest) for i in indices]
         return self._run(scenario, jobs, len(indices))[0]
 
     def _run(self, scenario: Scenario, jobs: list[tuple], width: int) -> list[list[Outcome]]:
@@ -163,9 +164,9 @@ def _job(args: tuple[Scenario, tuple]) -> list:
     if kind == "fixed":
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
         return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms]
-    horizon, refine, _version = oracle_args  # the version is part of the cache key only
+    horizon, refine, tail, _version = oracle_args  # the version is part of the cache key only
     grid = tuple(dict.fromkeys((*DESIGNED_GRID, gains)))  # the best fixed gains may be a grid vector
-    result, chosen = oracle_episode(_worker_sim, ic, config, grid, horizon, refine)
+    result, chosen = oracle_episode(_worker_sim, ic, config, grid, horizon, refine, base=gains, tail=tail)
     return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms,
             choice_rows(_worker_sim, ic, config, chosen)]
 

@@ -6,11 +6,16 @@ At a decision the simulation is snapshotted (:meth:`~hopper_core.robot.sim.Hoppe
 episode's and the controller's Python state; every candidate runs one bound from there, and the ``refine`` best go
 on, holding their gains, to ``horizon`` bounds. A rollout is valued by the reward it earns minus every step a fall
 loses (a fall at the horizon's end must not look as good as landing). The real episode then continues from the
-snapshot with the winner, so it is exactly the winning rollout. Cost per decision: ``len(grid) + refine *
-(horizon - 1)`` bound rollouts. ``refine`` below the grid's size saves time but lets the first bound's ranking
-decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on one of them against all 28).
+snapshot with the winner, so it is exactly the winning rollout. ``refine`` below the grid's size saves time but
+lets the first bound's ranking decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on one of them against all 28).
 The refined candidates go on from a snapshot of their own first bound rather than playing it again, which is bit
 for bit the same (``HopperSim.restore`` replays exactly) and saves ``refine`` bound rollouts per decision.
+
+Given the best fixed gains as ``base``, the 3 best after the horizon and the base itself then play ``tail`` more
+bounds with the base gains (a short rollout of the base policy, as in Bertsekas' rollout algorithms): without it
+the two-bound greedy choice fell on 2 of 60 held-out ``speed`` episodes where the best fixed gains did not (-302
+and -266 points), with it neither (+1.4, +3.9), at a quarter more time. Cost per decision: ``len(grid) + refine *
+(horizon - 1) + 4 * tail`` bound rollouts.
 """
 
 from __future__ import annotations
@@ -58,42 +63,63 @@ def _run_bounds(state: _State, gains: Gains, bounds: int) -> tuple[float, bool]:
     return run.total - start - lost, tick is None
 
 
-def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 2, refine: int = 8) -> Gains:
+def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 2, refine: int = 8,
+           base: Gains | None = None, tail: int = 2, check: int = 3) -> Gains:
     """The grid vector that does best from this decision (the simulation and ``state`` are left as they were).
 
     Every candidate plays one bound from the decision's snapshot; the ``refine`` best go on from where their
     first bound left them (a snapshot each: bit for bit what playing both bounds in one go gives) for the rest of
-    the horizon, holding their gains."""
+    the horizon, holding their gains. With a ``base`` (the best fixed gains, one of the grid), the ``check`` best
+    and the base then play ``tail`` more bounds with the base gains, and the best over the whole look decides: a
+    choice that looks good for two bounds but sets up a fall just after loses to one that does not."""
     saved = sim.snapshot()
     memo = {id(sim): sim}
-    after: dict[Gains, tuple[Any, _State]] = {}  # each candidate's world at its next decision
+    taken: list[Any] = []  # snapshots to forget
     try:
         values: dict[Gains, float] = {}
+        worlds: dict[Gains, _State] = {}  # each candidate's world at its next decision (snapshot in `at`)
+        at: dict[Gains, Any] = {}
         for gains in grid:  # every candidate for one bound
             sim.restore(saved)
             branch = copy.deepcopy(state, dict(memo))
             values[gains], over = _run_bounds(branch, gains, 1)
             if horizon > 1 and not over:
-                after[gains] = (sim.snapshot(), branch)
+                at[gains], worlds[gains] = sim.snapshot(), branch
+                taken.append(at[gains])
         if horizon > 1:  # the most promising go on, holding their gains, for the whole horizon
             best = sorted(values, key=values.get, reverse=True)[:refine]
+            if base is not None and base in values and base not in best:
+                best.append(base)
             for gains in best:
-                if gains in after:
-                    snapshot, branch = after[gains]
-                    sim.restore(snapshot)
-                    values[gains] += _run_bounds(branch, gains, horizon - 1)[0]
+                if gains in worlds:
+                    sim.restore(at.pop(gains))
+                    gain, over = _run_bounds(worlds[gains], gains, horizon - 1)
+                    values[gains] += gain
+                    if over:
+                        del worlds[gains]
+                    else:
+                        at[gains] = sim.snapshot()
+                        taken.append(at[gains])
             values = {gains: values[gains] for gains in best}
+        if base is not None and tail > 0 and base in values:  # then the base gains for a few bounds more
+            finalists = list(dict.fromkeys([*sorted(values, key=values.get, reverse=True)[:check], base]))
+            for gains in finalists:
+                if gains in worlds and gains in at:
+                    sim.restore(at[gains])
+                    values[gains] += _run_bounds(worlds[gains], base, tail)[0]
+            values = {gains: values[gains] for gains in finalists}
         winner = max(values, key=values.get)
         sim.restore(saved)
     finally:
         sim.forget(saved)
-        for snapshot, _branch in after.values():
+        for snapshot in taken:
             sim.forget(snapshot)
     return winner
 
 
 def oracle_episode(sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, grid: Sequence[Gains],
-                   horizon: int = 2, refine: int = 8) -> tuple[EpisodeResult, list[Gains]]:
+                   horizon: int = 2, refine: int = 8, base: Gains | None = None, tail: int = 2
+                   ) -> tuple[EpisodeResult, list[Gains]]:
     """One episode with the oracle's gains at every decision; returns its result and the gains it chose."""
     run = Episode(sim, ic, config)
     controller = RaibertController(config.controller)
@@ -102,7 +128,7 @@ def oracle_episode(sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, 
     while tick is not None:
         if tick.decision is not None:
             state = _State(run, controller, tick)
-            gains = choose(sim, state, grid, horizon, refine)
+            gains = choose(sim, state, grid, horizon, refine, base, tail)
             chosen.append(gains)
             controller.set_gains(gains)
             run.decide(gains)
