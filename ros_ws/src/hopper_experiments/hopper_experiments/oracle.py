@@ -7,7 +7,8 @@ episode's and the controller's Python state; every candidate runs one bound from
 on, holding their gains, to ``horizon`` bounds. A rollout is valued by the reward it earns minus every step a fall
 loses (a fall at the horizon's end must not look as good as landing). The real episode then continues from the
 snapshot with the winner, so it is exactly the winning rollout. ``refine`` below the grid's size saves time but
-lets the first bound's ranking decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on one of them against all 28).
+lets the first bound's ranking decide (measured on three push episodes: the best 8 of 28 lost 50-120 points on
+one of them against all 28).
 The refined candidates go on from a snapshot of their own first bound rather than playing it again, which is bit
 for bit the same (``HopperSim.restore`` replays exactly) and saves ``refine`` bound rollouts per decision.
 
