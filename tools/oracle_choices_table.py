@@ -2,8 +2,9 @@
 
     .venv/bin/python tools/oracle_choices_table.py results/cache/headroom
 
-For each scenario: the vectors it chose most often, and the mean gains it chose by the scenario's main context and
-by commanded speed and speed error at the decision.
+For each scenario: the oracle against the hand-tuned gains on its episodes (paired; the gate compares it with the
+best fixed gains, which on a held-out set can score below the hand-tuned ones), the vectors it chose most often,
+and the mean gains it chose by the scenario's main context and by commanded speed and speed error at the decision.
 """
 
 from __future__ import annotations
@@ -16,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from hopper_core.control.gains import HAND_TUNED
 from hopper_experiments.oracle_choices import CHOICE_FIELDS, KEY_CONTEXTS
+from hopper_experiments.stats import bootstrap_ci
 
 COLUMN = {name: i for i, name in enumerate(CHOICE_FIELDS)}
 
@@ -44,12 +47,25 @@ def report(name: str, episodes: list) -> list[str]:
     return lines
 
 
+def versus_hand_tuned(store: dict) -> str:
+    """The oracle minus the hand-tuned gains on the oracle's episodes, paired, and the falls of each."""
+    jobs = {tuple(json.loads(k)[:3]): v for k, v in store.items()}
+    oracle = {i: v for (kind, _split, i), v in jobs.items() if kind == "oracle"}
+    hand = {json.loads(k)[2]: v for k, v in store.items()
+            if k.startswith('["fixed", "heldout"') and json.loads(k)[3] == HAND_TUNED.as_array().tolist()}
+    ids = sorted(oracle)
+    ci = bootstrap_ci(np.array([oracle[i][0] - hand[i][0] for i in ids]))
+    return (f"oracle minus hand-tuned on its {len(ids)} episodes: {ci.mean:.1f} [{ci.low:.1f}, {ci.high:.1f}] "
+            f"(falls {sum(oracle[i][1] for i in ids)} against {sum(hand[i][1] for i in ids)})")
+
+
 def main(argv: list[str]) -> int:
     for path in sorted(Path(argv[0] if argv else "results/cache/headroom").glob("*.json")):
         store = json.loads(path.read_text())
         episodes = [v[-1] for k, v in store.items() if k.startswith('["oracle"')]
         if episodes:
-            print("\n".join(report(path.stem.rsplit("-", 1)[0], episodes)), end="\n\n")
+            lines = report(path.stem.rsplit("-", 1)[0], episodes)
+            print("\n".join([lines[0], versus_hand_tuned(store), *lines[1:]]), end="\n\n")
     return 0
 
 
