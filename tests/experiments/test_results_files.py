@@ -1,6 +1,7 @@
 """The committed results files are plain JSON data: numbers, arrays and objects, never JSON or reprs in strings."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -28,7 +29,7 @@ def strict(constant: str) -> None:
 def test_a_summary_is_strict_json_with_no_encoded_data_in_strings(path):
     data = json.loads(path.read_text(), parse_constant=strict)
     encoded = [(where, text[:40]) for where, text in strings(data)
-               if text[:1] in "[{" or "(" in text]
+               if (text[:1] and text[:1] in "[{") or re.match(r"[A-Za-z_]\w*\(", text)]  # JSON, or a repr
     assert not encoded, f"{path}: values stored as text: {encoded}"
 
 
