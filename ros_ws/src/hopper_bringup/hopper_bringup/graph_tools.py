@@ -307,13 +307,29 @@ def set_paused(node: Node, spin: Callable[[], None], paused: bool, timeout: floa
                         gone_is_done=gone_is_done)
 
 
+MATCH_SETTLE_S = 0.5
+"""How long the matches a node sees must hold still before the simulation starts (see start_simulation)."""
+
+
 def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
-    """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched, so
-    nothing the node listens to is missed at the start."""
+    """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched and the
+    matches have held still for :data:`MATCH_SETTLE_S`, so nothing the node listens to is missed at the start.
+
+    A node sees only its own side of a match: a publisher's side may match a moment later, and what it sends in
+    between is lost to a volatile reader (seen in CI: the first /hopper/odom of an episode, the first gains).
+    The settle time covers that moment, as ros2cli's publisher waits for its matches to settle."""
     deadline = time.monotonic() + timeout
     subscriptions = list(node.subscriptions)
-    while not all(s.get_publisher_count() > 0 for s in subscriptions):
-        if time.monotonic() > deadline:
+    last: tuple[int, ...] = ()
+    steady_since = time.monotonic()
+    while True:
+        counts = tuple(s.get_publisher_count() for s in subscriptions)
+        now = time.monotonic()
+        if counts != last:
+            last, steady_since = counts, now
+        if all(counts) and now - steady_since >= MATCH_SETTLE_S:
+            break
+        if now > deadline:
             raise GraphError(f"timed out after {timeout:g} s waiting for the graph's publishers")
         spin()
     set_paused(node, spin, False, max(0.1, deadline - time.monotonic()), gone_is_done=True)

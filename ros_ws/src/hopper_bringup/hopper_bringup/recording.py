@@ -147,6 +147,7 @@ GRAPH_TOPICS = (
     TopicSpec(hi.BOUND_TOPIC, "std_msgs/msg/Float64MultiArray", hi.BOUND_QOS, "labelled"),
     TopicSpec(hi.SCHEDULER_STATS_TOPIC, "std_msgs/msg/Float64MultiArray", hi.SCHEDULER_STATS_QOS),
     TopicSpec(hi.Q_VALUES_TOPIC, "std_msgs/msg/Float64MultiArray", hi.Q_VALUES_QOS, "labelled"),
+    TopicSpec(hi.CMD_VEL_TOPIC, "geometry_msgs/msg/TwistStamped", hi.CMD_VEL_QOS, "front"),
     TopicSpec(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray", hi.DIAGNOSTICS_QOS, "front"),
     TopicSpec(ROSOUT_TOPIC, "rcl_interfaces/msg/Log", _ROSOUT_QOS),
     TopicSpec(PARAMETER_EVENTS_TOPIC, "rcl_interfaces/msg/ParameterEvent", qos_profile_parameter_events),
