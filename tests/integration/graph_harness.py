@@ -29,6 +29,7 @@ import yaml
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hopper_bringup.config import default_config_path
 from hopper_bringup.graph_tools import start_simulation
@@ -36,6 +37,12 @@ from hopper_bringup.launcher import Launcher
 
 VENV_BIN = Path(sys.prefix) / "bin"
 DOMAIN_PORT_BASE = 22119  # domain_coordinator's base port
+
+
+EVERY_MESSAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100_000, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE)
+"""An observer that must see every message of a per-tick topic: the graph's depth of 100 is 0.2 s of lockstep, and an
+observer process starved of the CPU that long (2 cores, 3 nodes) would lose the oldest (seen once in CI)."""
 
 
 @contextlib.contextmanager

@@ -25,6 +25,7 @@ from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
 from .graph_harness import (
+    EVERY_MESSAGE_QOS,
     HOPPER,
     NodeOutput,
     Observer,
@@ -67,7 +68,7 @@ def test_lockstep_graph_reproduces_the_in_process_trajectory():
     bounds: list[hi.BoundMessage] = []
     with running_graph(overrides) as (_graph, observer, _):
         observer.node.create_subscription(Odometry, hi.ODOM_TOPIC,
-                                          lambda m: poses.update({hi.ns_of(m.header.stamp): m}), hi.STATE_QOS)
+                                          lambda m: poses.update({hi.ns_of(m.header.stamp): m}), EVERY_MESSAGE_QOS)
         collect_bounds(observer, bounds)
         observer.start_sim()
         observer.wait_for(lambda: any(b.done for b in bounds), 120, "the episode to finish")

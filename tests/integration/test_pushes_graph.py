@@ -16,7 +16,7 @@ from hopper_core.robot.types import quaternion_to_matrix
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
-from .graph_harness import running_graph
+from .graph_harness import EVERY_MESSAGE_QOS, running_graph
 
 pytestmark = pytest.mark.integration
 
@@ -35,7 +35,7 @@ def test_lockstep_pushes_give_the_in_process_trajectory(kind, fixed, size):
     bounds: list[hi.BoundMessage] = []
     with running_graph(overrides) as (graph, observer, _):
         observer.node.create_subscription(Odometry, hi.ODOM_TOPIC,
-                                          lambda m: poses.update({hi.ns_of(m.header.stamp): m}), hi.STATE_QOS)
+                                          lambda m: poses.update({hi.ns_of(m.header.stamp): m}), EVERY_MESSAGE_QOS)
         observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
                                           lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
         observer.start_sim()
@@ -64,7 +64,7 @@ def test_a_person_pushes_the_running_robot_in_realtime_and_a_bad_push_is_refused
     odom: list[Odometry] = []
     with running_graph(overrides) as (graph, observer, _):
         node = observer.node
-        node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, hi.STATE_QOS)
+        node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, EVERY_MESSAGE_QOS)
         push = node.create_publisher(Vector3, hi.PUSH_TOPIC, hi.PUSH_QOS)
         observer.start_sim()
         observer.wait_for(lambda: push.get_subscription_count() > 0 and len(odom) > 200, 60, "a second of hopping")

@@ -15,7 +15,7 @@ from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import Scenario
 from hopper_ros import interfaces as hi
 
-from .graph_harness import HOPPER, NodeOutput, running_graph, wait_for
+from .graph_harness import EVERY_MESSAGE_QOS, HOPPER, NodeOutput, running_graph, wait_for
 from .test_pushes_graph import world_velocity
 
 pytestmark = pytest.mark.integration
@@ -41,9 +41,9 @@ def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(t
     with running_graph(overrides) as (graph, observer, _):
         node = observer.node
         node.create_subscription(Odometry, hi.ODOM_TOPIC, lambda m: poses.update({hi.ns_of(m.header.stamp): m}),
-                                 hi.STATE_QOS)
+                                 EVERY_MESSAGE_QOS)
         node.create_subscription(TwistStamped, hi.CMD_VEL_TOPIC, lambda m: commands.update(
-            {hi.ns_of(m.header.stamp): (m.twist.linear.x, m.twist.linear.y)}), hi.CMD_VEL_QOS)
+            {hi.ns_of(m.header.stamp): (m.twist.linear.x, m.twist.linear.y)}), EVERY_MESSAGE_QOS)
         node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
                                  lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
         observer.start_sim()
@@ -71,7 +71,7 @@ def test_a_person_drives_the_hopper_on_cmd_vel_in_realtime_and_a_bad_command_is_
                  "raibert_controller": {"wait_for_gains": False}}
     odom: list[Odometry] = []
     with running_graph(overrides) as (graph, observer, _config):
-        observer.node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, hi.STATE_QOS)
+        observer.node.create_subscription(Odometry, hi.ODOM_TOPIC, odom.append, EVERY_MESSAGE_QOS)
         observer.start_sim()
         observer.wait_for(lambda: len(odom) > 200, 60, "a second of hopping")
 
