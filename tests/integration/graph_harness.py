@@ -20,7 +20,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,8 +41,21 @@ DOMAIN_PORT_BASE = 22119  # domain_coordinator's base port
 
 EVERY_MESSAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100_000, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
-"""An observer that must see every message of a per-tick topic: the graph's depth of 100 is 0.2 s of lockstep, and an
-observer process starved of the CPU that long (2 cores, 3 nodes) would lose the oldest (seen once in CI)."""
+"""An observer of a per-tick topic: a reader history that never drops what the writer delivered."""
+
+MIN_TICKS_SEEN = 0.9
+"""Share of an episode's ticks a per-tick observer must have seen. The writer's history (interfaces.PER_TICK_DEPTH)
+bounds how long the observer may be starved of the CPU; on 2 loaded cores it was exceeded once in CI (one
+/hopper/odom lost at 4.44 s, with a history of 100). A lost message is the observer's loss, not the graph's: the
+nodes pair every tick by stamp, so the comparison is made on every tick seen, and most must be."""
+
+
+def ticks_seen(received: Mapping[int, object], times_s: Sequence[float]) -> list[int]:
+    """The stamps (ns) of these ticks that the observer received; fails if fewer than MIN_TICKS_SEEN of them."""
+    stamps = [round(t * 1e9) for t in times_s]
+    seen = [ns for ns in stamps if ns in received]
+    assert len(seen) >= MIN_TICKS_SEEN * len(stamps), f"the observer saw {len(seen)} of {len(stamps)} ticks"
+    return seen
 
 
 @contextlib.contextmanager

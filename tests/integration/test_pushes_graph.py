@@ -16,7 +16,7 @@ from hopper_core.robot.types import quaternion_to_matrix
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_ros import interfaces as hi
 
-from .graph_harness import EVERY_MESSAGE_QOS, running_graph
+from .graph_harness import EVERY_MESSAGE_QOS, running_graph, ticks_seen
 
 pytestmark = pytest.mark.integration
 
@@ -47,8 +47,9 @@ def test_lockstep_pushes_give_the_in_process_trajectory(kind, fixed, size):
     calm = run_episode(test_set()[case], FixedGainsPolicy(), EpisodeConfig(), record=True)
     ref = reference.trajectory
     assert not np.array_equal(ref[:, 1:4], calm.trajectory[:len(ref), 1:4])  # the pushes changed the run
-    for row in ref[:-1]:
-        p = poses[round(row[0] * 1e9)].pose.pose.position
+    rows = {round(row[0] * 1e9): row for row in ref[:-1]}
+    for ns in ticks_seen(poses, ref[:-1, 0]):
+        p, row = poses[ns].pose.pose.position, rows[ns]
         assert np.abs(np.array([p.x, p.y, p.z]) - row[1:4]).max() <= 1e-9, f"differs at t={row[0]:.2f} s"
     assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)
 

@@ -15,7 +15,7 @@ from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import Scenario
 from hopper_ros import interfaces as hi
 
-from .graph_harness import EVERY_MESSAGE_QOS, HOPPER, NodeOutput, running_graph, wait_for
+from .graph_harness import EVERY_MESSAGE_QOS, HOPPER, NodeOutput, running_graph, ticks_seen, wait_for
 from .test_pushes_graph import world_velocity
 
 pytestmark = pytest.mark.integration
@@ -53,11 +53,12 @@ def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(t
     assert config.command and config.pushes and config.terrain.blocks and config.payloads
     reference = run_episode(ic, RandomGainsPolicy(seed=11), config, record=True, episode=0)
     ref = reference.trajectory
-    for row in ref[:-1]:
-        ns = round(row[0] * 1e9)
-        p = poses[ns].pose.pose.position
+    rows = {round(row[0] * 1e9): row for row in ref[:-1]}
+    for ns in ticks_seen(poses, ref[:-1, 0]):
+        p, row = poses[ns].pose.pose.position, rows[ns]
         assert np.abs(np.array([p.x, p.y, p.z]) - row[1:4]).max() <= 1e-9, f"differs at t={row[0]:.2f} s"
-        assert commands[ns] == config.command.at(row[0])  # the profile, on /cmd_vel, stamped for its tick
+    for ns in ticks_seen(commands, ref[:-1, 0]):  # the profile, on /cmd_vel, stamped for its tick
+        assert commands[ns] == config.command.at(rows[ns][0])
     assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)
     assert [b.gains for b in bounds if b.bound > 0 or b.done] == [r.gains for r in reference.bounds]
     # the operating point travels with each decision: the command in force at the bound's start

@@ -59,7 +59,11 @@ ODOM_FRAME = "odom"
 BASE_FRAME = "base_link"
 
 # --- QoS: every topic whose loss would change a result is RELIABLE ---
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+PER_TICK_DEPTH = 1000
+"""History of a per-tick topic: 5 s of simulated time. A RELIABLE KEEP_LAST writer drops its oldest sample, acked
+or not, once this many newer ones are written, so it bounds how long a reader (a recorder, a plot) may be starved
+of the CPU without losing a message: ~1.2 s of wall time in lockstep at 4x real time (100 was 0.1 s: seen lost)."""
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PER_TICK_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 """/joint_states, /hopper/odom, /hopper/joint_commands: one message per control tick, none may be lost."""
 GAINS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -88,7 +92,7 @@ DIAGNOSTICS_QOS = QoSProfile(depth=10)
 PUSH_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 """/hopper_sim/push and /hopper_sim/impulse (geometry_msgs/Vector3): a person's push, acting at the next tick."""
-CMD_VEL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+CMD_VEL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PER_TICK_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 """/cmd_vel (geometry_msgs/TwistStamped): the speed command; in lockstep with a scenario, one per tick."""
 Q_VALUES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
