@@ -52,3 +52,19 @@ def test_the_greedy_choice_learns_to_keep_the_robot_up():
         assert not run_episode(ic, policy, config, sim=sim).fallen
     with pytest.raises(RuntimeError, match="fit"):
         TreeFQI(candidates).q_values(data.features[:1])
+
+
+def test_the_flat_forest_predicts_what_scikit_learn_s_forest_predicts():
+    from sklearn.ensemble import ExtraTreesRegressor
+
+    from hopper_core.learning.fqi import FlatForest
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(400, 10))
+    y = np.sin(x[:, 0]) + x[:, 3] * x[:, 7] + rng.normal(scale=0.1, size=400)
+    forest = ExtraTreesRegressor(n_estimators=12, min_samples_leaf=4, random_state=0).fit(x, y)
+    flat = FlatForest.from_sklearn(forest)
+    probe = rng.normal(size=(50, 10)) * 2
+    np.testing.assert_allclose(flat.predict(probe), forest.predict(probe), rtol=0, atol=1e-12)
+    again = FlatForest.from_arrays(flat.arrays())
+    np.testing.assert_array_equal(again.predict(probe), flat.predict(probe))

@@ -244,11 +244,16 @@ def paired(a: np.ndarray, b: np.ndarray, seed: int = 0) -> tuple[float, float, f
     return ci.mean, ci.low, ci.high
 
 
+def oracle_episodes(scenario: Scenario, config: HeadroomConfig) -> list[int]:
+    """The held-out episodes the per-bound oracle plays: a seeded random subset of ``n_oracle``."""
+    rng = np.random.default_rng([config.seed, scenario.seed])
+    return sorted(int(i) for i in rng.choice(config.n_heldout, size=min(config.n_oracle, config.n_heldout),
+                                             replace=False))
+
+
 def measure(runner: Runner, scenario: Scenario, config: HeadroomConfig) -> dict[str, Any]:
     heldout = list(range(config.n_heldout))
-    rng = np.random.default_rng([config.seed, scenario.seed])
-    oracle_ids = sorted(int(i) for i in rng.choice(config.n_heldout, size=min(config.n_oracle, config.n_heldout),
-                                                   replace=False))
+    oracle_ids = oracle_episodes(scenario, config)
     # every vector of the grid, the CMA-ES optimum and the hand-tuned gains on the same training episodes: for
     # the choice of the best fixed gains and of the operating-point oracle's vectors
     train = list(range(config.n_train))

@@ -26,7 +26,7 @@ from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, transitions
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
-from hopper_experiments.headroom import DESIGNED_GRID
+from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
 from hopper_experiments.stats import bootstrap_ci
 
 
@@ -35,16 +35,24 @@ class LearnConfig:
     scenarios: tuple[str, ...] = ("speed", "push", "payload", "ground")
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     train_episodes: int = 200  # per seed: what a robot would run to learn (8 s each: 27 min of hopping)
-    epsilon: float = 0.5  # share of exploring bounds while collecting
+    validation_episodes: int = 40  # per seed, training-split episodes that choose the margin (in the budget)
+    margins: tuple[float, ...] = (0.0, 3.0, 10.0)  # the candidates for GreedyFQIPolicy's margin, return units
+    epsilon: float = 0.2  # share of exploring bounds while collecting
     n_heldout: int = 300
-    gamma: float = 0.99  # per 10 ms reward step
-    iterations: int = 15
+    gamma: float = 0.995  # per 10 ms reward step: a horizon of 2 s, four bounds
+    iterations: int = 25
     n_estimators: int = 30
     min_samples_leaf: int = 10
 
     @classmethod
     def quick(cls) -> LearnConfig:
-        return cls(scenarios=("speed",), seeds=(0,), train_episodes=6, n_heldout=4, iterations=2, n_estimators=5)
+        return cls(scenarios=("speed",), seeds=(0,), train_episodes=6, validation_episodes=2, margins=(0.0, 3.0),
+                   n_heldout=4, iterations=2, n_estimators=5)
+
+    @property
+    def budget(self) -> int:
+        """Episodes of the scenario a robot runs before the schedule is fixed: training plus validation."""
+        return self.train_episodes + self.validation_episodes
 
 
 def _scores(jobs: list, workers: int) -> np.ndarray:
@@ -60,38 +68,58 @@ def episodes(scenario: Scenario, split: str, indices: range, policy: GainsPolicy
     return jobs
 
 
+def candidate_set(best: Gains) -> np.ndarray:
+    """The designed grid and the best fixed gains (last, unless the grid has them)."""
+    return np.array([g.as_array() for g in dict.fromkeys([*DESIGNED_GRID, best])])
+
+
 def learn_one(scenario: Scenario, best: Gains, seed: int, config: LearnConfig, workers: int
-              ) -> tuple[GreedyFQIPolicy, int]:
-    """The greedy FQI schedule learned from one seed's training episodes, and how many it took."""
-    candidates = np.array([g.as_array() for g in dict.fromkeys([*DESIGNED_GRID, best])])
+              ) -> tuple[GreedyFQIPolicy, dict[str, Any]]:
+    """The FQI schedule learned from one seed's training episodes, its margin chosen on its validation episodes
+    (paired with the best fixed gains there); and what the choice saw."""
+    candidates = candidate_set(best)
+    baseline = next(i for i, c in enumerate(candidates) if np.array_equal(c, best.as_array()))
     explore = ExplorePolicy(candidates, best, config.epsilon, seed)
-    first = 10_000 * (seed + 1)  # each seed its own training episodes
+    first = 10_000 * (seed + 1)  # each seed its own training and validation episodes
     results = run_jobs(episodes(scenario, "train", range(first, first + config.train_episodes), explore),
                        workers=workers)
     q = TreeFQI(candidates, config.gamma, config.iterations, config.n_estimators, config.min_samples_leaf,
                 seed).fit(transitions(results))
-    return GreedyFQIPolicy(q), config.train_episodes
+    validation = range(first + config.train_episodes, first + config.budget)
+    fixed = _scores(episodes(scenario, "train", validation, FixedGainsPolicy(best)), workers)
+    gains_at = {m: float((_scores(episodes(scenario, "train", validation, GreedyFQIPolicy(q, baseline, m)), workers)
+                          - fixed).mean()) for m in config.margins}
+    margin = max(config.margins, key=lambda m: (gains_at[m], m))  # ties: the more careful
+    return GreedyFQIPolicy(q, baseline, margin), {"margin": margin, "validation_diff": gains_at}
 
 
 def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: int) -> dict[str, Any]:
     scenario = SCENARIOS[name]
     best = Gains(**headroom["best_fixed_gains"])
     heldout = range(config.n_heldout)
-    fixed = _scores(episodes(scenario, "heldout", heldout, FixedGainsPolicy(best)), workers)
-    learned, falls, used = [], [], 0
+    subset = oracle_episodes(scenario, HeadroomConfig(n_heldout=headroom["n_heldout"], n_oracle=headroom["n_oracle"]))
+    fixed_results = run_jobs(episodes(scenario, "heldout", heldout, FixedGainsPolicy(best)), workers=workers)
+    fixed = np.array([r.score for r in fixed_results])
+    learned, falls, chosen = [], [], []
     for seed in config.seeds:
-        policy, used = learn_one(scenario, best, seed, config, workers)
+        policy, choice = learn_one(scenario, best, seed, config, workers)
         results = run_jobs(episodes(scenario, "heldout", heldout, policy), workers=workers)
         learned.append([r.score for r in results])
         falls.append(sum(r.fallen for r in results))
+        chosen.append(choice)
     learned_arr = np.array(learned)
     diff = bootstrap_ci(learned_arr - fixed[None, :])
+    on_subset = float((learned_arr[:, subset] - fixed[None, subset]).mean()) if max(subset) < len(fixed) else math.nan
     gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
     return {"learners": {"tree_fqi": {
         "atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
+        "falls_best_fixed": int(sum(r.fallen for r in fixed_results)),
         "diff_vs_best_fixed": diff.mean, "diff_vs_best_fixed_ci_low": diff.low, "diff_vs_best_fixed_ci_high": diff.high,
-        "captured_fraction": diff.mean / gap if gap > 0 else math.nan, "training_episodes": used,
-        "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist()}}}
+        "captured_fraction": diff.mean / gap if gap > 0 else math.nan,
+        "diff_vs_best_fixed_on_oracle_subset": on_subset,
+        "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 else math.nan,
+        "training_episodes": config.budget, "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
+        "per_seed_choice": chosen}}}
 
 
 def run(config: LearnConfig, headroom_path: Path, out_dir: Path, workers: int = 0) -> dict[str, Any]:

@@ -74,6 +74,55 @@ def transitions(results: Sequence[EpisodeResult]) -> Transitions:
                        fell.astype(bool))
 
 
+@dataclass(frozen=True)
+class FlatForest:
+    """A fitted regression forest as plain arrays: every tree's nodes in one table, traversed for all rows and
+    trees at once. Predicts what scikit-learn's forest predicts in a fraction of its per-call overhead (a
+    decision must take well under 1 ms) and saves as arrays, with no pickled estimator."""
+
+    feature: np.ndarray  # (N,) int: the input a node splits on (0 at a leaf)
+    threshold: np.ndarray  # (N,) go left when the input is <= this
+    left: np.ndarray  # (N,) int: child indices; a leaf points to itself
+    right: np.ndarray  # (N,) int
+    value: np.ndarray  # (N,) the node's mean target
+    roots: np.ndarray  # (T,) int: each tree's first node
+    depth: int  # the deepest tree's depth: that many steps reach every leaf
+
+    @classmethod
+    def from_sklearn(cls, forest) -> FlatForest:
+        parts, offset, roots, depth = [], 0, [], 0
+        for estimator in forest.estimators_:
+            t = estimator.tree_
+            leaf = t.children_left < 0
+            own = np.arange(t.node_count) + offset
+            parts.append((np.where(leaf, 0, t.feature), t.threshold, np.where(leaf, own, t.children_left + offset),
+                          np.where(leaf, own, t.children_right + offset), t.value[:, 0, 0]))
+            roots.append(offset)
+            offset += t.node_count
+            depth = max(depth, int(t.max_depth))
+        feature, threshold, left, right, value = (np.concatenate(c) for c in zip(*parts, strict=True))
+        return cls(feature.astype(np.int64), threshold.astype(float), left.astype(np.int64), right.astype(np.int64),
+                   value.astype(float), np.array(roots, dtype=np.int64), depth)
+
+    def predict(self, inputs: np.ndarray) -> np.ndarray:
+        """The forest's mean prediction for each row of ``inputs`` (n, d)."""
+        rows = np.arange(len(inputs))[:, None]
+        node = np.broadcast_to(self.roots, (len(inputs), len(self.roots)))
+        for _ in range(self.depth):
+            go_left = inputs[rows, self.feature[node]] <= self.threshold[node]
+            node = np.where(go_left, self.left[node], self.right[node])
+        return self.value[node].mean(axis=1)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"feature": self.feature, "threshold": self.threshold, "left": self.left, "right": self.right,
+                "value": self.value, "roots": self.roots, "depth": np.array(self.depth)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> FlatForest:
+        return cls(**{k: np.asarray(arrays[k]) for k in ("feature", "threshold", "left", "right", "value", "roots")},
+                   depth=int(arrays["depth"]))
+
+
 @dataclass
 class TreeFQI:
     """Q over (features, candidate gains) by extra-trees regression, refitted ``iterations`` times."""
@@ -84,7 +133,7 @@ class TreeFQI:
     n_estimators: int = 30
     min_samples_leaf: int = 10
     seed: int = 0
-    _model: object | None = field(default=None, repr=False)
+    _model: FlatForest | None = field(default=None, repr=False)
 
     def _inputs(self, features: np.ndarray, actions: np.ndarray) -> np.ndarray:
         return np.column_stack([features, unit_gains(actions)])
@@ -107,23 +156,36 @@ class TreeFQI:
         for _ in range(self.iterations):
             model = ExtraTreesRegressor(n_estimators=self.n_estimators, min_samples_leaf=self.min_samples_leaf,
                                         random_state=self.seed)
-            self._model = model.fit(inputs, targets)
+            self._model = FlatForest.from_sklearn(model.fit(inputs, targets))
             targets = data.rewards + discount * self.q_values(data.next_features).max(axis=1)
         return self
 
 
-class GreedyFQIPolicy(GainsPolicy):
-    """The candidate with the highest Q at each decision."""
+def greedy_over_baseline(values: np.ndarray, baseline: int, margin: float) -> int:
+    """The candidate of highest Q, unless it beats the baseline's Q by no more than ``margin``: then the baseline.
 
-    def __init__(self, q: TreeFQI) -> None:
-        self.q = q
+    Q is estimated from few, noisy returns, and the max over many candidates is biased upwards; a change from gains
+    known to work must be worth more than that noise (safe policy improvement against a baseline, as in SPIBB,
+    Laroche et al. 2019, here in its simplest form)."""
+    best = int(np.argmax(values))
+    return best if values[best] - values[baseline] > margin else baseline
+
+
+class GreedyFQIPolicy(GainsPolicy):
+    """The candidate with the highest Q at each decision; with a ``baseline`` candidate, only where it beats the
+    baseline by more than ``margin`` (in return units)."""
+
+    def __init__(self, q: TreeFQI, baseline: int | None = None, margin: float = 0.0) -> None:
+        self.q, self.baseline, self.margin = q, baseline, margin
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return self.choose_at(state, bound, (0.0, 0.0))
 
     def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
         values = self.q.q_values(decision_features(state, np.array(command)))[0]
-        return Gains.from_array(self.q.candidates[int(np.argmax(values))])
+        pick = int(np.argmax(values)) if self.baseline is None else greedy_over_baseline(values, self.baseline,
+                                                                                          self.margin)
+        return Gains.from_array(self.q.candidates[pick])
 
 
 class ExplorePolicy(GainsPolicy):

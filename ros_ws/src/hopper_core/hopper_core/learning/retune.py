@@ -1,0 +1,140 @@
+"""Retuning the fixed gains as the robot wears: Gaussian-process UCB over whole episodes (a slow context).
+
+Wear changes the robot over days, not within a bound, so the decision here is one gain vector per episode, taken
+from a candidate grid, and the feedback is the episode's return. Returns are modelled by a Gaussian process over
+the candidates' gains (scaled to [0, 1] over the safe ranges, a Matern-5/2 kernel) whose observations age:
+
+    noise variance of an observation made k episodes ago = noise^2 * (1 + k / memory)
+
+so what the robot did long ago counts less and the model follows a robot that changes (a time-varying GP bandit
+in its simplest form). Every episode plays the candidate of highest upper bound ``mean + beta * sd``.
+
+It starts from prior observations (a pre-wear sweep: each candidate on a few episodes of the healthy robot, aged
+``memory`` episodes), so before any wear it plays the best of them and explores little; when the gains in use
+start earning less, their mean drops below that of others that were close, and it tries those. Returns are
+centred on the prior's mean and divided by ``scale`` before the fit (the kernel's amplitude and the noise are in
+those units). No PyBullet, no ROS.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import product
+
+import numpy as np
+
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import BoundRecord, GainsPolicy
+from hopper_core.learning.fqi import unit_gains
+
+RETUNE_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.08, 0.14), (5.0, 10.0, 15.0, 30.0, 45.0),
+                                                          (0.05, 0.1, 0.3, 0.7)))
+"""60 candidates (k_foot s, kp_att 1/s, kd_att) over the part of the safe ranges where the robot hops, with the
+softer attitude servo a weak hip needs (kp_att 5-15)."""
+
+
+@dataclass(frozen=True)
+class RetuneConfig:
+    beta: float = 1.0  # width of the upper bound, in posterior standard deviations
+    memory: float = 50.0  # episodes after which an observation's noise variance has doubled
+    length_scale: float = 0.3  # of the kernel, in unit gains (a third of a safe range)
+    amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
+    noise: float = 1.0  # sd of one episode's return about its gains' mean (a fall costs ~4), in units of ``scale``
+    scale: float = 100.0  # return units per model unit
+
+    def __post_init__(self) -> None:
+        for name in ("memory", "length_scale", "amplitude", "noise", "scale"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RetuneConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.beta >= 0:
+            raise ValueError(f"RetuneConfig.beta must be >= 0, got {self.beta!r}")
+
+
+def matern52(a: np.ndarray, b: np.ndarray, length_scale: float) -> np.ndarray:
+    """The Matern-5/2 kernel between rows of ``a`` and ``b`` (unit amplitude)."""
+    r = np.sqrt(5.0) * np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1) / length_scale
+    return (1.0 + r + r * r / 3.0) * np.exp(-r)
+
+
+def gp_posterior(x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, query: np.ndarray, length_scale: float,
+                 amplitude: float) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and sd at ``query`` of a zero-mean GP observed at ``x`` with per-observation noise."""
+    k = amplitude**2 * matern52(x, x, length_scale) + np.diag(noise_var)
+    ks = amplitude**2 * matern52(query, x, length_scale)
+    chol = np.linalg.cholesky(k)
+    alpha = np.linalg.solve(chol.T, np.linalg.solve(chol, y))
+    v = np.linalg.solve(chol, ks.T)
+    var = np.maximum(amplitude**2 - np.sum(v * v, axis=0), 0.0)
+    return ks @ alpha, np.sqrt(var)
+
+
+class EpisodeRetuner(GainsPolicy):
+    """One candidate per episode by GP-UCB over aged episode returns; learns from every episode it plays."""
+
+    def __init__(self, prior: list[tuple[Gains, float]], config: RetuneConfig = RetuneConfig(),
+                 candidates: tuple[Gains, ...] = RETUNE_GRID) -> None:
+        if not prior:
+            raise ValueError("EpisodeRetuner needs prior observations (gains, return)")
+        self.config = config
+        self.candidates = tuple(dict.fromkeys([*candidates, *(g for g, _ in prior)]))
+        self._unit = unit_gains(np.array([g.as_array() for g in self.candidates]))
+        self._index = {g: i for i, g in enumerate(self.candidates)}
+        self.centre = float(np.mean([r for _, r in prior]))
+        self.observed: list[tuple[int, float, float]] = [(self._index[g], r, -config.memory) for g, r in prior]
+        self.episodes = 0  # episodes played (the age of the prior is counted from the first)
+        self.current = self._choose()
+        self._return: float | None = None
+
+    # --- the model ---
+    def posterior(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and sd of every candidate's episode return, in return units."""
+        c = self.config
+        idx = np.array([i for i, _, _ in self.observed])
+        y = (np.array([r for _, r, _ in self.observed]) - self.centre) / c.scale
+        age = self.episodes - np.array([t for _, _, t in self.observed])
+        mean, sd = gp_posterior(self._unit[idx], y, c.noise**2 * (1.0 + age / c.memory), self._unit, c.length_scale,
+                                c.amplitude)
+        return self.centre + c.scale * mean, c.scale * sd
+
+    def upper_bounds(self) -> np.ndarray:
+        mean, sd = self.posterior()
+        return mean + self.config.beta * sd
+
+    def _choose(self) -> int:
+        return int(np.argmax(self.upper_bounds()))
+
+    def observe(self, gains: Gains, episode_return: float) -> None:
+        """One episode's return with these gains (one of the candidates); then the next episode's choice."""
+        if not np.isfinite(episode_return):
+            raise ValueError(f"episode return must be finite, got {episode_return!r}")
+        self.observed.append((self._index[gains], float(episode_return), float(self.episodes)))
+        self.episodes += 1
+        self.current = self._choose()
+
+    @property
+    def gains(self) -> Gains:
+        """The gains of the episode being played (or the next one)."""
+        return self.candidates[self.current]
+
+    # --- GainsPolicy: one vector for a whole episode, its return summed from the bounds ---
+    def begin_episode(self, episode: int) -> None:
+        self.finish_episode()
+        self._return = 0.0
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.gains
+
+    def end_bound(self, record: BoundRecord) -> None:
+        if self._return is not None:
+            self._return += record.reward
+
+    def finish_episode(self) -> None:
+        """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end)."""
+        if self._return is not None:
+            self.observe(self.gains, self._return)
+            self._return = None
+
+
+def hand_tuned_prior(episode_return: float) -> list[tuple[Gains, float]]:
+    """A prior of one observation: the hand-tuned gains and what they earn (for a start without a sweep)."""
+    return [(HAND_TUNED, episode_return)]
