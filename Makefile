@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear headroom learn lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom learn adapt lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -47,6 +47,10 @@ headroom: $(STAMP)
 # Learned schedules on the scenarios against the best fixed gains and the oracle: results/scenarios/learning.json.
 learn: $(STAMP)
 	$(VENV)/bin/hopper learn --out results/scenarios
+
+# Retuning under wear by GP-UCB over episodes, against the unchanged gains and the best retune: results/adaptation/.
+adapt: $(STAMP)
+	$(VENV)/bin/hopper adapt --out results/adaptation
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

@@ -11,7 +11,8 @@ Python around the physics should not cost more than the physics itself (target: 
 Each rate is the median of N timed repetitions after one warm-up repetition.
 
 Also: the latency of one greedy gain decision of the RBF Q-function (N = 200 kernels, the default
-candidate set), target p99 <= 1 ms, so the scheduler answers a bound well within a control tick.
+candidate set) and of the shipped tree-FQI schedule, target p99 <= 1 ms, so the scheduler answers a bound well
+within a control tick; and the episode retuner's step between episodes.
 """
 
 from __future__ import annotations
@@ -98,6 +99,47 @@ def decision_latency_ms(n_kernels: int = 200, decisions: int = 2000, seed: int =
     return 1e3 * statistics.median(times), 1e3 * statistics.quantiles(times, n=100)[98], len(q.candidates)
 
 
+def timed_ms(calls) -> tuple[float, float]:
+    """Median and p99 (ms) of calling each of ``calls`` (zero-argument functions) once."""
+    times = []
+    for call in calls:
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times), 1e3 * statistics.quantiles(times, n=100)[98]
+
+
+def schedule_latency_ms(decisions: int = 2000, seed: int = 0) -> tuple[float, float, int]:
+    """One decision of the shipped tree-FQI schedule (features, Q of every candidate, the choice over the
+    baseline): median, p99 and the candidates."""
+    import numpy as np
+
+    from hopper_core.learning.fqi import load_schedule
+
+    policy = load_schedule(REPO_ROOT / "ros_ws/src/hopper_bringup/hopper_bringup/schedules/demo.npz")
+    rng = np.random.default_rng(seed)
+    states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(decisions, 6))
+    commands = rng.uniform(0.0, 1.2, size=(decisions, 2))
+    median, p99 = timed_ms([lambda s=s, c=c: policy.choose_at(s, 1, (c[0], c[1]))
+                            for s, c in zip(states, commands, strict=True)])
+    return median, p99, len(policy.q.candidates)
+
+
+def retune_latency_ms(episodes: int = 200, seed: int = 0) -> tuple[float, float]:
+    """The episode retuner's learning step (one episode's return in, the next episode's gains out) with a
+    pre-wear prior of 183 observations and up to ``episodes`` more: median and p99. Its per-bound decision is a
+    lookup."""
+    import numpy as np
+
+    from hopper_core.control.gains import HAND_TUNED
+    from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner
+
+    rng = np.random.default_rng(seed)
+    candidates = (HAND_TUNED, *RETUNE_GRID)
+    retuner = EpisodeRetuner([(g, float(rng.normal(450, 30))) for g in candidates for _ in range(3)])
+    return timed_ms([lambda: retuner.observe(retuner.gains, float(rng.normal(450, 30))) for _ in range(episodes)])
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repetitions", type=int, default=7, help="timed repetitions after one warm-up")
@@ -120,6 +162,8 @@ def main() -> int:
         raise RuntimeError("every benchmark episode fell: no loop rate to report")
     raw, loop = statistics.median(raws), statistics.median(loops)
     decision_median, decision_p99, n_candidates = decision_latency_ms()
+    schedule_median, schedule_p99, schedule_candidates = schedule_latency_ms()
+    retune_median, retune_p99 = retune_latency_ms()
     rt, frac = loop / config.robot.physics_rate_hz, loop / raw
     results = {
         "raw_steps_per_s": raw, "raw_steps_per_s_min": min(raws), "raw_steps_per_s_max": max(raws),
@@ -127,6 +171,9 @@ def main() -> int:
         "inprocess_realtime_factor": rt, "loop_fraction_of_raw": frac, "repetitions": args.repetitions,
         "decision_latency_median_ms": decision_median, "decision_latency_p99_ms": decision_p99,
         "decision_candidates": n_candidates,
+        "schedule_decision_median_ms": schedule_median, "schedule_decision_p99_ms": schedule_p99,
+        "schedule_candidates": schedule_candidates,
+        "retune_update_median_ms": retune_median, "retune_update_p99_ms": retune_p99,
         "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
         "python": platform.python_version(), "pybullet_version": pybullet_version,
         "timestamp_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -146,6 +193,10 @@ def main() -> int:
     print(f"  loop / raw       {frac:6.1%}  target >= {TARGET_FRACTION:.0%}  {verdict[frac >= TARGET_FRACTION]}")
     print(f"  greedy decision, N=200, {n_candidates} candidates: median {decision_median:.3f} ms, "
           f"p99 {decision_p99:.3f} ms  target p99 <= 1 ms  {verdict[decision_p99 <= 1.0]}")
+    print(f"  tree-FQI schedule decision, {schedule_candidates} candidates: median {schedule_median:.3f} ms, "
+          f"p99 {schedule_p99:.3f} ms  target p99 <= 1 ms  {verdict[schedule_p99 <= 1.0]}")
+    print(f"  episode retuner (GP-UCB), its step between episodes: median {retune_median:.3f} ms, "
+          f"p99 {retune_p99:.3f} ms (per bound: a lookup)")
     print(f"  written to {args.output}")
     return 0
 

@@ -68,3 +68,40 @@ def test_the_flat_forest_predicts_what_scikit_learn_s_forest_predicts():
     np.testing.assert_allclose(flat.predict(probe), forest.predict(probe), rtol=0, atol=1e-12)
     again = FlatForest.from_arrays(flat.arrays())
     np.testing.assert_array_equal(again.predict(probe), flat.predict(probe))
+
+
+def test_a_schedule_file_gives_the_same_choices_and_a_bad_one_is_refused_by_name(tmp_path):
+    from hopper_core.learning.fqi import FlatForest, load_schedule, save_schedule
+    from hopper_core.learning.qfunction import QFileError
+
+    rng = np.random.default_rng(5)
+    candidates = np.array([HAND_TUNED.as_array(), [0.1, 25.0, 0.3], [0.04, 10.0, 0.05]])
+    features = rng.normal(size=(300, 7))
+    actions = candidates[rng.integers(3, size=300)]
+    from sklearn.ensemble import ExtraTreesRegressor
+
+    q = TreeFQI(candidates)
+    inputs = q._inputs(features, actions)
+    q._model = FlatForest.from_sklearn(ExtraTreesRegressor(n_estimators=5, random_state=0).fit(
+        inputs, features[:, 0] * actions[:, 1] + features[:, 3]))
+    policy = GreedyFQIPolicy(q, baseline=0, margin=0.5)
+    path = save_schedule(policy, tmp_path / "schedule.npz", provenance="a test")
+    again = load_schedule(path)
+    states, commands = rng.normal(size=(40, 6)), rng.normal(size=(40, 2))
+    assert [policy.choose_at(s, 1, tuple(c)) for s, c in zip(states, commands, strict=True)] == \
+        [again.choose_at(s, 1, tuple(c)) for s, c in zip(states, commands, strict=True)]
+    assert again.baseline == 0 and again.margin == 0.5
+    data = dict(np.load(path))
+    for name, change, message in [("left", lambda a: a + 10**6, "inconsistent"),
+                                  ("value", lambda a: a * np.nan, "non-finite"),
+                                  ("candidates", lambda a: a * 100, "safe ranges"),
+                                  ("version", lambda a: np.array(7), "format")]:
+        bad = dict(data, **{name: change(data[name])})
+        np.savez(tmp_path / "bad.npz", **bad)
+        with pytest.raises(QFileError, match=message):
+            load_schedule(tmp_path / "bad.npz")
+    with pytest.raises(QFileError, match="no such schedule"):
+        load_schedule(tmp_path / "missing.npz")
+    (tmp_path / "text.npz").write_text("not a schedule")
+    with pytest.raises(QFileError, match="not a readable"):
+        load_schedule(tmp_path / "text.npz")

@@ -3,6 +3,8 @@ patch, a payload, wear) is the in-process episode bit for bit; in realtime a per
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
@@ -10,9 +12,12 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
+import hopper_bringup
+from hopper_core.control.gains import Gains
 from hopper_core.control.policy import RandomGainsPolicy
+from hopper_core.learning.fqi import load_schedule
 from hopper_core.task.episode import run_episode
-from hopper_core.task.scenarios import Scenario
+from hopper_core.task.scenarios import DEMO, Scenario
 from hopper_ros import interfaces as hi
 
 from .graph_harness import EVERY_MESSAGE_QOS, HOPPER, NodeOutput, running_graph, ticks_seen, wait_for
@@ -93,3 +98,33 @@ def test_a_person_drives_the_hopper_on_cmd_vel_in_realtime_and_a_bad_command_is_
     velocity = np.array([world_velocity(m) for m in odom[-800:]])  # the last four seconds
     assert velocity[:, :2].mean(axis=0) == pytest.approx([0.6, -0.2], abs=0.15)
     assert not any("Traceback" in line for line in graph.output)
+
+
+SHIPPED_SCHEDULE = Path(hopper_bringup.__file__).parent / "schedules" / "demo.npz"
+
+
+def test_the_shipped_schedule_chooses_the_gains_on_the_graph_as_in_process_and_says_what_it_believes():
+    index = 1
+    overrides = {"hopper_sim": {"episodes": 1, "scenario": "demo", "first_condition": index,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "schedule", "schedule_file": str(SHIPPED_SCHEDULE)}}
+    bounds: list[hi.BoundMessage] = []
+    beliefs: list[np.ndarray] = []
+    with running_graph(overrides) as (_graph, observer, _):
+        node = observer.node
+        node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                 lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
+                                 lambda m: beliefs.append(np.array(m.data[1:]).reshape(-1, 5)), hi.Q_VALUES_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+        decisions = sum(not b.done for b in bounds)
+        observer.wait_for(lambda: len(beliefs) >= decisions, 30, "the Q-values of every decision")
+    ic, config = DEMO.episode("heldout", index)
+    reference = run_episode(ic, load_schedule(SHIPPED_SCHEDULE), config, record=False, episode=0)
+    assert [b.gains for b in bounds if b.bound > 0 or b.done] == [r.gains for r in reference.bounds]
+    assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)
+    chosen = [Gains.from_array(table[table[:, 4] == 1][0, :3]) for table in beliefs]
+    assert chosen == [r.gains for r in reference.bounds][:len(chosen)] and len(chosen) == decisions
+    assert all(np.all(np.isfinite(table[:, 3])) for table in beliefs)

@@ -4,8 +4,9 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
 
     hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
                   [--respawn] [--learn [CHECKPOINT]] [--set NODE.NAME=VALUE ...]
-    hopper demo [--hops N] [--learn [CHECKPOINT]] [--set ...]  (also leaves runs/<timestamp>/: bag, plots,
-                                                          summary, and the checkpoint of a bare --learn)
+    hopper demo [--hops N] [--learn [CHECKPOINT]] [--schedule [FILE]] [--scenario NAME] [--set ...]
+                                      (also leaves runs/<timestamp>/: bag, plots, summary, and the checkpoint
+                                       of a bare --learn)
     hopper run PACKAGE EXECUTABLE [ARGS...]
     hopper topic list [-t] | echo TOPIC [TYPE] [--once] [-n N] | hz TOPIC
                  | pub TOPIC TYPE ['YAML'] [-1 | -t N | -r HZ] [--qos-durability transient_local]
@@ -17,6 +18,8 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
     hopper wear [--quick] [--seeds N] [--out DIR]        (adaptation under wear, no ROS)
     hopper headroom [--quick] [--scenarios A,B] [--out DIR]  (what a schedule could win per scenario, no ROS)
+    hopper learn [--quick] [--scenarios A,B] [--seeds N] [--save-schedules DIR]  (learned schedules, no ROS)
+    hopper adapt [--quick] [--profiles A,B] [--seeds N]  (retuning under wear by GP-UCB, no ROS)
     hopper render [--out F.gif] [--seconds S] ...        (a GIF of an episode, headless, no ROS)
 """
 
@@ -76,6 +79,8 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         checkpoint = Path(args.learn).expanduser().absolute()
         sim += ["-p", "conditions:=train", "-p", "scenario_split:=train", *_continued_starts(checkpoint)]
         scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
+    if getattr(args, "schedule", None) is not None:  # a learned schedule chooses the gains of every bound
+        scheduler += ["-p", "policy:=schedule", "-p", f"schedule_file:={schedule_path(args.schedule)}"]
     if getattr(args, "scenario", None):
         sim_extra, controller_extra = scenario_args(args.scenario, getattr(args, "mode", None) or "lockstep")
         sim += sim_extra
@@ -84,6 +89,24 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         node, name, value = parameter_override(text)
         extra[node] += ["-p", f"{name}:={value}"]
     return extra
+
+
+SHIPPED_SCHEDULE = "demo"
+"""``--schedule`` without a file: the schedule trained for the demo scenario (tools/demo_schedule.py)."""
+
+
+def schedule_path(text: str) -> Path:
+    """The schedule file of ``--schedule``: a shipped one by name, else a path; checked here, in one line."""
+    from hopper_core.learning.fqi import load_schedule
+    from hopper_core.learning.qfunction import QFileError
+
+    shipped = Path(__file__).parent / "schedules" / f"{text}.npz"
+    path = shipped if shipped.is_file() else Path(text).expanduser().absolute()
+    try:
+        load_schedule(path)
+    except QFileError as exc:
+        raise ConfigError(f"--schedule: {exc}") from None
+    return path
 
 
 def scenario_args(name: str, mode: str) -> tuple[list[str], list[str]]:
@@ -129,10 +152,13 @@ def _add_overrides(parser: argparse.ArgumentParser, learn_const: str = LAUNCH_CH
                         help="learn online (scheduler policy learning, simulation on the training starts), "
                         f"checkpointing to CHECKPOINT (default {learn_default}; resumed if it exists)")
     parser.add_argument("--scenario", metavar="NAME",
-                        help="run a scenario's episodes (speed, push, terrain, payload, ground, wear, or a YAML file "
-                        "of one): the simulation draws them and sends its speed commands on /cmd_vel, which the "
-                        "controller pairs with each tick in lockstep (its held-out episodes; with --learn its training"
-                        " ones)")
+                        help="run a scenario's episodes (speed, push, terrain, payload, ground, wear, demo, or a "
+                        "YAML file of one): the simulation draws them and sends its speed commands on /cmd_vel, which "
+                        "the controller pairs with each tick in lockstep (its held-out episodes; with --learn its "
+                        "training ones)")
+    parser.add_argument("--schedule", nargs="?", const=SHIPPED_SCHEDULE, metavar="FILE",
+                        help="let a learned schedule (.npz of hopper learn --save-schedules) choose the gains of every "
+                        f"bound (default: {SHIPPED_SCHEDULE}, the one trained for the demo scenario)")
     parser.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                         help="set one node parameter for this run, e.g. q_scheduler.epsilon=0.1 (repeatable)")
 
@@ -469,7 +495,8 @@ def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
 
 PASS_THROUGH = {"reproduce": "hopper_experiments.reproduce", "plot": "hopper_bringup.run_plots",
                 "wear": "hopper_experiments.wear", "render": "hopper_experiments.render",
-                "headroom": "hopper_experiments.headroom", "learn": "hopper_experiments.learn"}
+                "headroom": "hopper_experiments.headroom", "learn": "hopper_experiments.learn",
+                "adapt": "hopper_experiments.adapt"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
@@ -522,6 +549,7 @@ def parser() -> argparse.ArgumentParser:
 
     for name, text in (("headroom", "how much a gain schedule could win per scenario (hopper headroom --help)"),
                        ("learn", "learned schedules on the scenarios against the headroom (hopper learn --help)"),
+                       ("adapt", "retuning the gains under wear by GP-UCB over episodes (hopper adapt --help)"),
                        ("plot", "PNG pictures of a recorded run (hopper plot --help)"),
                        ("wear", "adaptation under wear: fixed, frozen and online schedules (hopper wear --help)"),
                        ("render", "a GIF of one episode, headless (hopper render --help)")):

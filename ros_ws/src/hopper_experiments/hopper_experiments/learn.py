@@ -23,7 +23,7 @@ import numpy as np
 
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
-from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, transitions
+from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, save_schedule, transitions
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
@@ -32,7 +32,7 @@ from hopper_experiments.stats import bootstrap_ci
 
 @dataclass(frozen=True)
 class LearnConfig:
-    scenarios: tuple[str, ...] = ("speed", "push", "payload", "ground")
+    scenarios: tuple[str, ...] = ("speed", "push", "terrain", "payload", "ground")  # those that qualify
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     train_episodes: int = 200  # per seed: what a robot would run to learn (8 s each: 27 min of hopping)
     validation_episodes: int = 40  # per seed, training-split episodes that choose the margin (in the budget)
@@ -93,7 +93,8 @@ def learn_one(scenario: Scenario, best: Gains, seed: int, config: LearnConfig, w
     return GreedyFQIPolicy(q, baseline, margin), {"margin": margin, "validation_diff": gains_at}
 
 
-def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: int) -> dict[str, Any]:
+def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: int,
+            schedules: Path | None = None) -> dict[str, Any]:
     scenario = SCENARIOS[name]
     best = Gains(**headroom["best_fixed_gains"])
     heldout = range(config.n_heldout)
@@ -103,6 +104,10 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
     learned, falls, chosen = [], [], []
     for seed in config.seeds:
         policy, choice = learn_one(scenario, best, seed, config, workers)
+        if schedules is not None and seed == config.seeds[0]:
+            schedules.mkdir(parents=True, exist_ok=True)
+            save_schedule(policy, schedules / f"{name}.npz", provenance=f"hopper learn --scenarios {name}: training "
+                          f"seed {seed}, {config.budget} episodes of the scenario's training split; {config}")
         results = run_jobs(episodes(scenario, "heldout", heldout, policy), workers=workers)
         learned.append([r.score for r in results])
         falls.append(sum(r.fallen for r in results))
@@ -122,12 +127,13 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
         "per_seed_choice": chosen}}}
 
 
-def run(config: LearnConfig, headroom_path: Path, out_dir: Path, workers: int = 0) -> dict[str, Any]:
+def run(config: LearnConfig, headroom_path: Path, out_dir: Path, workers: int = 0,
+        schedules: Path | None = None) -> dict[str, Any]:
     start = time.perf_counter()
     headroom = json.loads(headroom_path.read_text())["scenarios"]
     results = {}
     for name in config.scenarios:
-        results[name] = measure(name, headroom[name], config, workers)
+        results[name] = measure(name, headroom[name], config, workers, schedules)
         r = results[name]["learners"]["tree_fqi"]
         print(f"{name}: tree FQI minus best fixed {r['diff_vs_best_fixed']:.1f} [{r['diff_vs_best_fixed_ci_low']:.1f}, "
               f"{r['diff_vs_best_fixed_ci_high']:.1f}], captured {r['captured_fraction']:.2f}", file=sys.stderr,
@@ -144,17 +150,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hopper learn", description=__doc__.splitlines()[0])
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
-    parser.add_argument("--scenarios", help="comma-separated (default: speed, push, payload, ground)")
+    parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--workers", type=int, default=0)
+    parser.add_argument("--save-schedules", type=Path, metavar="DIR",
+                        help="write each scenario's schedule of the first seed to DIR/NAME.npz (policy:=schedule)")
     args = parser.parse_args(argv)
     config = LearnConfig.quick() if args.quick else LearnConfig()
     if args.scenarios:
         config = replace(config, scenarios=tuple(args.scenarios.split(",")))
     if args.seeds:
         config = replace(config, seeds=tuple(range(args.seeds)))
-    run(config, args.headroom, args.out, args.workers)
+    run(config, args.headroom, args.out, args.workers, args.save_schedules)
     return 0
 
 

@@ -13,12 +13,14 @@ from hopper_core.learning.qfunction import KERNEL_NORMS, UPDATE_RULES
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec
 
-Policy = Literal["fixed", "random", "learning"]
+Policy = Literal["fixed", "random", "learning", "schedule"]
 POLICIES: tuple[Policy, ...] = get_args(Policy)
 D = LearnerConfig()
 PARAMS = [
-    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, or online learning",
-              choices=POLICIES),
+    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, online learning, or a learned "
+              "schedule from schedule_file", choices=POLICIES),
+    ParamSpec("schedule_file", "", "schedule policy: a learned schedule (.npz written by hopper learn "
+              "--save-schedule): tree fitted-Q values over candidate gains, greedy over its baseline"),
     ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
     ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
     ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
@@ -59,6 +61,7 @@ POLICY_PARAMS: dict[Policy, frozenset[str]] = {
     "fixed": frozenset({"policy", "k_foot", "kp_att", "kd_att"}),
     "random": frozenset({"policy", "seed"}),
     "learning": frozenset({"policy", *LIVE_LEARNING}),
+    "schedule": frozenset({"policy", "schedule_file"}),
 }
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""

@@ -32,6 +32,7 @@ from std_msgs.msg import Float64MultiArray
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
+from hopper_core.learning.fqi import GreedyFQIPolicy, load_schedule
 from hopper_core.learning.online import (
     EpisodeStats,
     LearnerDivergedError,
@@ -95,6 +96,10 @@ class SchedulerNode(Node):
             self.policy = RandomGainsPolicy(seed=v["seed"])
             if self._episode is not None:  # made mid-episode: draw from (seed, episode), as from its start
                 self.policy.begin_episode(self._episode)
+        elif v["policy"] == "schedule":
+            if not v["schedule_file"]:
+                raise ValueError(f"{hi.SCHEDULER_NODE}: policy schedule needs schedule_file (a .npz of hopper learn)")
+            self.policy = load_schedule(Path(v["schedule_file"]).expanduser())  # QFileError names the problem
         else:
             self.policy = FixedGainsPolicy(Gains(v["k_foot"], v["kp_att"], v["kd_att"]))
 
@@ -106,7 +111,7 @@ class SchedulerNode(Node):
             self._make_policy()
         except ValueError as exc:  # e.g. policy:=learning with an unreadable initial_q_file
             self.policy = previous
-            self.get_logger().error(f"cannot switch to the learning policy: {exc}; keeping {previous}")
+            self.get_logger().error(f"cannot switch to the {self.values['policy']} policy: {exc}; keeping {previous}")
 
     @property
     def checkpoint_path(self) -> Path | None:
@@ -175,6 +180,9 @@ class SchedulerNode(Node):
             return
         gains = self.policy.choose_at(bound.state, bound.bound, bound.command)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
+        if isinstance(self.policy, GreedyFQIPolicy) and self.policy.last_values is not None:
+            self.q_values_pub.publish(hi.q_values_to_msg(self.policy.q.candidates, self.policy.last_values,
+                                                         self.policy.last_index, bound.time_ns))
 
     def _learn(self, learner: OnlineLearner, bound: hi.BoundMessage) -> None:
         """One message for the learner: what the closed bound earned, then (at a decision) the next gains."""

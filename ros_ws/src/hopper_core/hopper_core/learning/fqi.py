@@ -19,11 +19,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
 from hopper_core.control.policy import GainsPolicy
+from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
 from hopper_core.task.episode import EpisodeResult
 
 FEATURE_NAMES = ("speed_error_x", "speed_error_y", "command_speed", "pitch", "roll", "hip_pitch", "hip_roll")
@@ -177,6 +179,8 @@ class GreedyFQIPolicy(GainsPolicy):
 
     def __init__(self, q: TreeFQI, baseline: int | None = None, margin: float = 0.0) -> None:
         self.q, self.baseline, self.margin = q, baseline, margin
+        self.last_values: np.ndarray | None = None  # Q of every candidate at the last decision (for a display)
+        self.last_index = -1
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return self.choose_at(state, bound, (0.0, 0.0))
@@ -185,7 +189,13 @@ class GreedyFQIPolicy(GainsPolicy):
         values = self.q.q_values(decision_features(state, np.array(command)))[0]
         pick = int(np.argmax(values)) if self.baseline is None else greedy_over_baseline(values, self.baseline,
                                                                                           self.margin)
+        self.last_values, self.last_index = values, pick
         return Gains.from_array(self.q.candidates[pick])
+
+    def __repr__(self) -> str:
+        return (f"GreedyFQIPolicy({len(self.q.candidates)} candidates, baseline "
+                f"{None if self.baseline is None else Gains.from_array(self.q.candidates[self.baseline])}, "
+                f"margin {self.margin:g})")
 
 
 class ExplorePolicy(GainsPolicy):
@@ -203,3 +213,55 @@ class ExplorePolicy(GainsPolicy):
         if self.rng.random() < self.epsilon:
             return Gains.from_array(self.candidates[self.rng.integers(len(self.candidates))])
         return self.base
+
+
+# --- a learned schedule as a file (shipped with the demo, loaded by the scheduler node) ---
+SCHEDULE_VERSION = 1
+FOREST_KEYS = ("feature", "threshold", "left", "right", "value", "roots", "depth")
+
+
+def save_schedule(policy: GreedyFQIPolicy, path: Path, provenance: str = "") -> Path:
+    """Write a greedy FQI schedule as one .npz of arrays (atomically); refuses non-finite values (QFileError)."""
+    q = policy.q
+    if q._model is None:
+        raise ValueError("save_schedule: the Q-function is not fitted")
+    forest = q._model.arrays()
+    bad = [k for k, v in {**forest, "candidates": q.candidates}.items() if not np.all(np.isfinite(v))]
+    if bad or not np.isfinite(policy.margin):
+        raise QFileError(f"{path}: refusing to save a schedule with non-finite {', '.join(bad or ['margin'])}")
+    return write_npz_atomically(Path(path), {
+        "version": np.array(SCHEDULE_VERSION), **forest, "candidates": q.candidates, "gamma": np.array(q.gamma),
+        "baseline": np.array(-1 if policy.baseline is None else policy.baseline), "margin": np.array(policy.margin),
+        "feature_names": np.array(FEATURE_NAMES), "provenance": np.array(provenance)})
+
+
+def load_schedule(path: Path) -> GreedyFQIPolicy:
+    """Read a file of :func:`save_schedule`; raises QFileError naming what is wrong with it."""
+    path = Path(path)
+    data = read_npz(path, "schedule")
+    missing = {"version", *FOREST_KEYS, "candidates", "baseline", "margin", "feature_names"} - set(data)
+    if missing:
+        raise QFileError(f"{path}: not a schedule file (missing {', '.join(sorted(missing))})")
+    if data["version"].shape != () or int(data["version"]) != SCHEDULE_VERSION:
+        raise QFileError(f"{path}: schedule format {data['version']!r}, this code reads {SCHEDULE_VERSION}")
+    if tuple(data["feature_names"].tolist()) != FEATURE_NAMES:
+        raise QFileError(f"{path}: made for features {data['feature_names'].tolist()}, this code has {FEATURE_NAMES}")
+    candidates, n = data["candidates"], len(data["value"])
+    inputs = len(FEATURE_NAMES) + 3
+    consistent = (candidates.ndim == 2 and candidates.shape[1] == 3 and len(candidates) > 0
+                  and all(data[k].shape == (n,) for k in ("feature", "threshold", "left", "right"))
+                  and data["roots"].ndim == 1 and data["depth"].shape == () and int(data["depth"]) >= 0
+                  and all(np.all((data[k] >= 0) & (data[k] < n)) for k in ("left", "right", "roots"))
+                  and np.all((data["feature"] >= 0) & (data["feature"] < inputs))
+                  and -1 <= int(data["baseline"]) < len(candidates))
+    if not consistent:
+        raise QFileError(f"{path}: inconsistent arrays (nodes {n}, candidates {candidates.shape})")
+    if not all(np.all(np.isfinite(data[k])) for k in ("threshold", "value", "candidates", "margin")):
+        raise QFileError(f"{path}: non-finite values")
+    low, high = gain_bounds()
+    if np.any(candidates < low) or np.any(candidates > high):
+        raise QFileError(f"{path}: candidate gains outside the safe ranges")
+    q = TreeFQI(candidates.astype(float), gamma=float(data.get("gamma", 0.995)))
+    q._model = FlatForest.from_arrays({k: data[k] for k in FOREST_KEYS})
+    baseline = int(data["baseline"])
+    return GreedyFQIPolicy(q, None if baseline < 0 else baseline, float(data["margin"]))

@@ -56,6 +56,34 @@ class QFileError(ValueError):
     """A Q-function file cannot be used; the message names the file and the problem."""
 
 
+def write_npz_atomically(path: Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Write one .npz through a temporary file in the same folder and a rename: a crash never leaves half a file
+    where a good one was."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_npz(path: Path, kind: str) -> dict[str, np.ndarray]:
+    """Every array of an .npz file (no pickles); :class:`QFileError` naming the file if it cannot be read."""
+    if not path.is_file():
+        raise QFileError(f"{path}: no such {kind} file")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # a truncated or foreign file raises many kinds of errors
+        raise QFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+
+
 # --- the math, one function each ---
 def fit_scaler(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard deviation of each column (a constant column gets scale 1, not a division by 0)."""
@@ -260,29 +288,13 @@ class RBFQFunction:
                   "sigma2": np.array(self.sigma2), "kernel_norm": np.array(self.kernel_norm),
                   "settings_keys": np.array(list(self.settings), dtype=str),
                   "settings_values": np.array([str(v) for v in self.settings.values()], dtype=str)}
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, **arrays)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return write_npz_atomically(path, arrays)
 
     @classmethod
     def load(cls, path: Path) -> RBFQFunction:
         """Read a file written by :meth:`save`; raises :class:`QFileError` naming what is wrong."""
         path = Path(path)
-        if not path.is_file():
-            raise QFileError(f"{path}: no such Q-function file")
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except Exception as exc:  # a truncated or foreign file raises many kinds of errors
-            raise QFileError(f"{path}: not a readable .npz file ({type(exc).__name__}: {exc})") from None
+        data = read_npz(path, "Q-function")
         required = {"version", "mean", "scale", "centres", "weights", "candidates", "sigma2", "kernel_norm"}
         missing = required - set(data)
         if missing:

@@ -18,14 +18,19 @@ those units). No PyBullet, no ROS.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 from itertools import product
+from pathlib import Path
 
 import numpy as np
 
-from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, GainsPolicy
 from hopper_core.learning.fqi import unit_gains
+from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
+
+RETUNE_VERSION = 1
 
 RETUNE_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.08, 0.14), (5.0, 10.0, 15.0, 30.0, 45.0),
                                                           (0.05, 0.1, 0.3, 0.7)))
@@ -135,6 +140,54 @@ class EpisodeRetuner(GainsPolicy):
             self._return = None
 
 
-def hand_tuned_prior(episode_return: float) -> list[tuple[Gains, float]]:
-    """A prior of one observation: the hand-tuned gains and what they earn (for a start without a sweep)."""
-    return [(HAND_TUNED, episode_return)]
+    # --- files: the checkpoint of a running retuner, and a prior sweep as a file ---
+    def save(self, path: Path) -> Path:
+        """Everything it has observed, the candidates and its settings, as one .npz (atomically)."""
+        gains = np.array([self.candidates[i].as_array() for i, _, _ in self.observed])
+        returns = np.array([r for _, r, _ in self.observed])
+        if not (np.all(np.isfinite(gains)) and np.all(np.isfinite(returns))):
+            raise QFileError(f"{path}: refusing to save non-finite observations")
+        return write_npz_atomically(Path(path), {
+            "version": np.array(RETUNE_VERSION), "candidates": np.array([g.as_array() for g in self.candidates]),
+            "gains": gains, "returns": returns, "times": np.array([t for _, _, t in self.observed]),
+            "episodes": np.array(self.episodes), "centre": np.array(self.centre),
+            "config": np.array(json.dumps(asdict(self.config)))})
+
+    @classmethod
+    def load(cls, path: Path, config: RetuneConfig | None = None) -> EpisodeRetuner:
+        """A retuner as :meth:`save` left it (``config``, if given, replaces the saved settings); QFileError
+        naming what is wrong with the file."""
+        path = Path(path)
+        data = read_npz(path, "retuner")
+        missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config"} - set(data)
+        if missing:
+            raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
+        if data["version"].shape != () or int(data["version"]) != RETUNE_VERSION:
+            raise QFileError(f"{path}: retuner format {data['version']!r}, this code reads {RETUNE_VERSION}")
+        n = len(data["returns"])
+        if data["gains"].shape != (n, 3) or data["times"].shape != (n,) or data["candidates"].ndim != 2 or n == 0:
+            raise QFileError(f"{path}: inconsistent arrays (gains {data['gains'].shape}, returns {(n,)})")
+        if not all(np.all(np.isfinite(data[k])) for k in ("candidates", "gains", "returns", "times", "centre")):
+            raise QFileError(f"{path}: non-finite values")
+        try:
+            saved = RetuneConfig(**json.loads(str(data["config"])))
+            candidates = tuple(Gains.from_array(c) for c in data["candidates"])
+            observed = [(Gains.from_array(g), float(r)) for g, r in zip(data["gains"], data["returns"], strict=True)]
+        except (TypeError, ValueError) as exc:
+            raise QFileError(f"{path}: {exc}") from None
+        retuner = cls(observed[:1], config or saved, candidates)
+        retuner.observed = [(retuner._index[g], r, float(t)) for (g, r), t in zip(observed, data["times"],
+                                                                                   strict=True)]
+        retuner.centre, retuner.episodes = float(data["centre"]), int(data["episodes"])
+        retuner.current = retuner._choose()
+        return retuner
+
+
+def sweep_prior(path: Path) -> list[tuple[Gains, float]]:
+    """A prior sweep written by ``hopper adapt`` (JSON: candidates and their returns on the healthy robot)."""
+    try:
+        data = json.loads(Path(path).read_text())
+        return [(Gains(**g), float(r)) for g, returns in zip(data["candidates"], data["returns"], strict=True)
+                for r in returns]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise QFileError(f"{path}: not a prior sweep ({type(exc).__name__}: {exc})") from None

@@ -200,6 +200,11 @@ SCENARIOS: dict[str, Scenario] = {s.name: replace(s, duration_s=SUITE_DURATION_S
              command_speed=(0.3, 1.0), command_heading_deg=(-90.0, 90.0)),
 )}
 """The suite, second designs (docs/scenarios.md lists every design tried and its numbers)."""
+DEMO = Scenario("demo", seed=7, duration_s=SUITE_DURATION_S, command_changes=2, command_speed=(0.0, 1.2),
+                pushes=1, push_size=(0.5, 0.8))
+"""``make demo``'s scenario (not part of the suite): two speed steps along x and one kick, so a schedule has an
+operating point to follow and a disturbance to answer."""
+NAMED: dict[str, Scenario] = {**SCENARIOS, DEMO.name: DEMO}
 
 
 def with_changes(scenario: Scenario, **changes: Any) -> Scenario:
@@ -211,12 +216,12 @@ def load_scenario(name_or_path: str) -> Scenario:
     """A scenario of the suite by name, or one from a YAML file (a mapping of :class:`Scenario` fields).
 
     Raises ValueError naming the problem: an unknown name, a missing or unreadable file, a bad field."""
-    if name_or_path in SCENARIOS:
-        return SCENARIOS[name_or_path]
+    if name_or_path in NAMED:
+        return NAMED[name_or_path]
     path = Path(name_or_path).expanduser()
     if path.suffix not in (".yaml", ".yml") or not path.is_file():
-        raise ValueError(f"unknown scenario {name_or_path!r}: the suite has {', '.join(SCENARIOS)}; or give a "
-                         "YAML file (.yaml) of one")
+        raise ValueError(f"unknown scenario {name_or_path!r}: the suite has {', '.join(SCENARIOS)} (and {DEMO.name}, "
+                         "the demo's); or give a YAML file (.yaml) of one")
     import yaml  # only for files
 
     try:

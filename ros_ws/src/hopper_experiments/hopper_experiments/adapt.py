@@ -1,0 +1,200 @@
+"""Retuning under wear (``make adapt``): episode-level GP-UCB against the unchanged gains and the best retune.
+
+Per wear profile and seed, one sequence of starts (those of ``make wear``) is played three ways on the same robot,
+worn after ``episodes_before`` episodes:
+
+* ``unchanged``: the hand-tuned gains throughout;
+* ``gp_ucb``: :class:`~hopper_core.learning.retune.EpisodeRetuner`, its prior a pre-wear sweep in simulation of
+  the healthy robot (every candidate on ``prior_episodes`` starts of the seed's own prior stream), learning from
+  every episode it plays;
+* ``retune``: after the wear, the best fixed gains for the worn robot (the candidate with the best mean over
+  ``retune_episodes`` worn starts of another stream, shared by the seeds): what a perfect retune would earn.
+
+Measured (paired, same starts): online minus unchanged after the wear; online minus hand-tuned before it (the
+price of exploring); and the fraction of the retune's gain the online learner earns in the block of episodes
+that ends ``horizon`` episodes after the wear: (online - unchanged) / (retune - unchanged) on those episodes.
+Means over seeds and episodes with 95% bootstrap intervals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
+from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig
+from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
+from hopper_core.robot.params import DEFAULT_PARAMS
+from hopper_core.robot.sim import HopperSim
+from hopper_core.robot.wear import DEFAULT_WEAR, WearProfile
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_experiments.stats import bootstrap_ci
+from hopper_experiments.wear import wear_starts
+
+PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of the retune's choice
+PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
+"""The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
+won +96 there)."""
+
+
+@dataclass(frozen=True)
+class AdaptConfig:
+    profiles: tuple[str, ...] = tuple(PROFILES)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    episodes_before: int = 100
+    episodes_after: int = 100
+    horizon: int = 100  # the target: the block ending this many episodes after the wear
+    block: int = 25
+    prior_episodes: int = 3  # per candidate, healthy robot, simulation
+    retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
+    retuner: RetuneConfig = field(default_factory=RetuneConfig)
+    candidates: tuple[Gains, ...] = (HAND_TUNED, *RETUNE_GRID)
+
+    @classmethod
+    def quick(cls) -> AdaptConfig:
+        return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
+                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
+
+
+def returns_of(policy: GainsPolicy, starts: list, healthy_until: int, profile: WearProfile) -> list[float]:
+    """The returns of ``policy`` over these starts in order, the robot worn from episode ``healthy_until``."""
+    healthy = EpisodeConfig()
+    worn = replace(healthy, robot=profile.apply(DEFAULT_PARAMS))
+    out = []
+    with HopperSim(healthy.robot) as sim:
+        for episode, ic in enumerate(starts):
+            result = run_episode(ic, policy, worn if episode >= healthy_until else healthy, sim=sim, episode=episode)
+            out.append(float(result.total_reward))
+    if isinstance(policy, EpisodeRetuner):
+        policy.finish_episode()
+    return out
+
+
+def sweep(candidates: tuple[Gains, ...], starts: list, profile: WearProfile) -> np.ndarray:
+    """(candidates, starts) returns of every candidate on every start of this robot (worn if ``profile``)."""
+    return np.array([returns_of(FixedGainsPolicy(g), starts, 0, profile) for g in candidates])
+
+
+def _sweep_job(args: tuple) -> np.ndarray:
+    return sweep(*args)
+
+
+def _run_job(args: tuple[AdaptConfig, str, int, Gains]) -> dict[str, Any]:
+    config, name, seed, retune = args
+    profile = PROFILES[name]
+    starts = wear_starts(seed, config.episodes_before + config.episodes_after)
+    prior_starts = sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
+    prior_returns = sweep(config.candidates, prior_starts, WearProfile())
+    prior = [(g, float(r)) for g, row in zip(config.candidates, prior_returns, strict=True) for r in row]
+    learner = EpisodeRetuner(prior, config.retuner, config.candidates)
+    online = returns_of(learner, starts, config.episodes_before, profile)
+    played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
+    after = starts[config.episodes_before:]
+    return {"profile": name, "seed": seed, "gp_ucb": online,
+            "unchanged": returns_of(FixedGainsPolicy(HAND_TUNED), starts, config.episodes_before, profile),
+            "retune": returns_of(FixedGainsPolicy(retune), after, 0, profile), "gp_ucb_gains": played}
+
+
+def choose_retune(config: AdaptConfig, name: str, workers: int) -> tuple[Gains, list[float]]:
+    """The best candidate on ``retune_episodes`` worn starts (split over the workers), and every candidate's mean."""
+    starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
+    parts = [config.candidates[i::workers] for i in range(workers)]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        results = list(pool.map(_sweep_job, [(p, starts, PROFILES[name]) for p in parts if p]))
+    means = {g: float(row.mean()) for p, r in zip(parts, results, strict=False) for g, row in zip(p, r, strict=True)}
+    best = max(config.candidates, key=lambda g: means[g])
+    return best, [means[g] for g in config.candidates]
+
+
+def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune: Gains) -> dict[str, Any]:
+    mine = sorted((r for r in runs if r["profile"] == name), key=lambda r: r["seed"])
+    online, unchanged = np.array([r["gp_ucb"] for r in mine]), np.array([r["unchanged"] for r in mine])
+    retuned = np.array([r["retune"] for r in mine])
+    w, h, b = config.episodes_before, config.horizon, config.block
+    after = bootstrap_ci(online[:, w:] - unchanged[:, w:])
+    pre = bootstrap_ci(online[:, :w] - unchanged[:, :w])
+    block = slice(w + h - b, w + h)
+    gain = (online[:, block] - unchanged[:, block]).mean()
+    headroom = (retuned[:, h - b:h] - unchanged[:, block]).mean()
+    blocks = [float((online[:, w + i:w + i + b] - unchanged[:, w + i:w + i + b]).mean())
+              for i in range(0, config.episodes_after, b)]
+    return {"n_seeds": len(mine), "wear_profile": PROFILES[name].changes(), "retune_gains": retune.as_dict(),
+            "diff_online_vs_unchanged": after.mean, "diff_online_vs_unchanged_ci_low": after.low,
+            "diff_online_vs_unchanged_ci_high": after.high,
+            "diff_retune_vs_unchanged": float((retuned - unchanged[:, w:]).mean()),
+            "fraction_of_retune_at_100" if h == 100 else f"fraction_of_retune_at_{h}":
+                float(gain / headroom) if headroom > 0 else None,
+            "pre_wear_diff_vs_hand_tuned": pre.mean, "pre_wear_diff_vs_hand_tuned_ci_low": pre.low,
+            "pre_wear_diff_vs_hand_tuned_ci_high": pre.high,
+            "pre_wear_cost_fraction": float(-pre.mean / unchanged[:, :w].mean()),
+            "return_hand_tuned_before": float(unchanged[:, :w].mean()),
+            "return_unchanged_after": float(unchanged[:, w:].mean()),
+            "return_online_after": float(online[:, w:].mean()),
+            "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks}
+
+
+def run(config: AdaptConfig, out_dir: Path, workers: int = 0) -> dict[str, Any]:
+    start = time.perf_counter()
+    workers = workers or multiprocessing.cpu_count()
+    retunes = {}
+    for name in config.profiles:
+        retunes[name] = choose_retune(config, name, workers)
+        print(f"{name}: retune {retunes[name][0]}", file=sys.stderr, flush=True)
+    jobs = [(config, name, seed, retunes[name][0]) for name in config.profiles for seed in config.seeds]
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        runs = list(pool.map(_run_job, jobs))
+    profiles = {name: summarise(config, runs, name, retunes[name][0]) for name in config.profiles}
+    for name, p in profiles.items():
+        print(f"{name}: online minus unchanged {p['diff_online_vs_unchanged']:.1f} "
+              f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}], "
+              f"retune minus unchanged {p['diff_retune_vs_unchanged']:.1f}, before the wear "
+              f"{p['pre_wear_diff_vs_hand_tuned']:.1f}", file=sys.stderr, flush=True)
+    summary = {"wall_s": round(time.perf_counter() - start, 1), "config": {
+        "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
+        "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
+        "retune_episodes": config.retune_episodes, "retuner": config.retuner.__dict__,
+        "candidates": len(config.candidates)}, "profiles": profiles}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")
+    (out_dir / "retune_sweep.json").write_text(json.dumps(
+        {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
+         for name, (_, means) in retunes.items()}) + "\n")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hopper adapt", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("results/adaptation"))
+    parser.add_argument("--profiles", help=f"comma-separated, of {', '.join(PROFILES)} (default: all)")
+    parser.add_argument("--seeds", type=int, help="seeds (default 5)")
+    parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
+    parser.add_argument("--workers", type=int, default=0)
+    args = parser.parse_args(argv)
+    config = AdaptConfig.quick() if args.quick else AdaptConfig()
+    if args.profiles:
+        unknown = [p for p in args.profiles.split(",") if p not in PROFILES]
+        if unknown:
+            parser.error(f"unknown profile {unknown[0]!r}; the profiles are {', '.join(PROFILES)}")
+        config = replace(config, profiles=tuple(args.profiles.split(",")))
+    if args.seeds is not None:
+        if args.seeds < 1:
+            parser.error("--seeds must be >= 1")
+        config = replace(config, seeds=tuple(range(args.seeds)))
+    run(config, args.out, args.workers)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

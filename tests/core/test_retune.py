@@ -1,0 +1,113 @@
+"""Retuning over episodes: the GP posterior, ageing observations, a retuner that follows a robot that changes."""
+
+import numpy as np
+import pytest
+
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.learning.fqi import unit_gains
+from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig, gp_posterior
+from hopper_core.task.episode import run_episode
+from hopper_core.task.scenarios import Scenario
+
+
+def test_the_posterior_interpolates_the_data_and_is_unsure_far_from_them():
+    x = np.array([[0.2, 0.2, 0.2], [0.8, 0.8, 0.8]])
+    y = np.array([1.0, -1.0])
+    query = np.array([[0.2, 0.2, 0.2], [0.8, 0.8, 0.8], [0.5, 0.5, 0.5], [0.0, 1.0, 0.0]])
+    mean, sd = gp_posterior(x, y, np.full(2, 1e-6), query, length_scale=0.3, amplitude=2.0)
+    np.testing.assert_allclose(mean[:2], y, atol=1e-4)
+    assert sd[0] < 0.01 and sd[1] < 0.01
+    assert abs(mean[2]) < 0.1  # halfway: the two pull alike
+    assert 1.9 < sd[3] <= 2.0  # far from both: the prior's sd
+
+
+def landscape(gains: Gains, worn: bool) -> float:
+    """A made-up robot: before the wear kp_att 30 is best; after it, kp_att 10 (as a weak hip needs)."""
+    best = 10.0 if worn else 30.0
+    return 450.0 - 0.15 * (gains.kp_att - best) ** 2 - 200.0 * (gains.k_foot - 0.08) ** 2
+
+
+def play(retuner: EpisodeRetuner, episodes: int, worn_from: int, seed: int = 0) -> list[Gains]:
+    rng = np.random.default_rng(seed)
+    played = []
+    for episode in range(episodes):
+        gains = retuner.gains
+        played.append(gains)
+        retuner.observe(gains, landscape(gains, episode >= worn_from) + rng.normal(0.0, 30.0))
+    return played
+
+
+def healthy_prior() -> list[tuple[Gains, float]]:
+    return [(g, landscape(g, worn=False)) for g in RETUNE_GRID for _ in range(2)]
+
+
+def test_before_the_wear_it_plays_the_best_of_its_prior_and_after_it_finds_the_new_best():
+    retuner = EpisodeRetuner(healthy_prior())
+    played = play(retuner, 150, worn_from=50)
+    before = [g.kp_att for g in played[:50]]
+    after = [g.kp_att for g in played[-25:]]
+    assert np.mean(np.array(before) == 30.0) >= 0.8  # little exploration while nothing changes
+    assert np.mean([abs(k - 10.0) <= 5.0 for k in after]) >= 0.8  # the retune: a softer attitude servo
+    loss_before = np.mean([450.0 - landscape(g, False) for g in played[:50]])
+    assert loss_before < 0.02 * 450.0
+
+
+def test_without_ageing_the_old_robot_s_data_hold_it_back():
+    forgetting = EpisodeRetuner(healthy_prior(), RetuneConfig(memory=20.0))
+    stubborn = EpisodeRetuner(healthy_prior(), RetuneConfig(memory=1e9))
+    k_forgetting = [g.kp_att for g in play(forgetting, 90, worn_from=50)[-20:]]
+    k_stubborn = [g.kp_att for g in play(stubborn, 90, worn_from=50)[-20:]]
+    assert np.mean(np.abs(np.array(k_forgetting) - 10.0)) < np.mean(np.abs(np.array(k_stubborn) - 10.0))
+
+
+def test_as_a_policy_it_keeps_one_vector_for_an_episode_and_learns_its_return():
+    retuner = EpisodeRetuner([(HAND_TUNED, 450.0)], candidates=RETUNE_GRID[:4])
+    scenario = Scenario("short", seed=2, duration_s=1.5, tilt_sd_deg=3.0)
+    results = []
+    for i in range(3):
+        ic, config = scenario.episode("train", i)
+        results.append(run_episode(ic, retuner, config, record=False, episode=i))
+        assert len({b.gains for b in results[-1].bounds}) == 1
+    retuner.finish_episode()
+    learned = [r for _, r, t in retuner.observed if t >= 0]
+    np.testing.assert_allclose(learned, [r.total_reward for r in results], atol=1e-9)
+    assert retuner.episodes == 3
+
+
+def test_bad_input_is_refused_by_name():
+    with pytest.raises(ValueError, match="prior"):
+        EpisodeRetuner([])
+    with pytest.raises(ValueError, match="memory"):
+        RetuneConfig(memory=0.0)
+    with pytest.raises(ValueError, match="beta"):
+        RetuneConfig(beta=-1.0)
+    retuner = EpisodeRetuner([(HAND_TUNED, 450.0)])
+    with pytest.raises(ValueError, match="finite"):
+        retuner.observe(HAND_TUNED, float("nan"))
+    assert retuner.episodes == 0 and np.all(np.isfinite(retuner.posterior()[0]))
+
+
+def test_the_candidates_cover_the_hopping_region_in_unit_gains():
+    unit = unit_gains(np.array([g.as_array() for g in RETUNE_GRID]))
+    assert len(RETUNE_GRID) == 60 and np.all((unit >= 0) & (unit <= 1))
+
+
+def test_a_checkpoint_resumes_the_same_retuner_and_a_bad_file_is_refused(tmp_path):
+    from hopper_core.learning.qfunction import QFileError
+
+    retuner = EpisodeRetuner(healthy_prior())
+    play(retuner, 30, worn_from=10)
+    path = retuner.save(tmp_path / "retuner.npz")
+    again = EpisodeRetuner.load(path)
+    assert again.episodes == retuner.episodes and again.gains == retuner.gains
+    np.testing.assert_allclose(again.posterior()[0], retuner.posterior()[0], rtol=0, atol=1e-9)
+    assert play(again, 10, worn_from=0, seed=3) == play(retuner, 10, worn_from=0, seed=3)
+    data = dict(np.load(path))
+    np.savez(tmp_path / "bad.npz", **dict(data, returns=data["returns"][:-1]))
+    with pytest.raises(QFileError, match="inconsistent"):
+        EpisodeRetuner.load(tmp_path / "bad.npz")
+    np.savez(tmp_path / "nan.npz", **dict(data, returns=data["returns"] * np.nan))
+    with pytest.raises(QFileError, match="non-finite"):
+        EpisodeRetuner.load(tmp_path / "nan.npz")
+    with pytest.raises(QFileError, match="no such retuner"):
+        EpisodeRetuner.load(tmp_path / "missing.npz")
