@@ -130,12 +130,18 @@ class TreeFQI:
     """Q over (features, candidate gains) by extra-trees regression, refitted ``iterations`` times."""
 
     candidates: np.ndarray  # (C, 3) the gains it chooses among
-    gamma: float = 0.99  # per 10 ms reward step (a horizon of about 1 s, two bounds)
-    iterations: int = 15
+    gamma: float = 0.995  # per 10 ms reward step (a horizon of about 2 s, four bounds)
+    iterations: int = 25  # enough for the horizon: gamma^(25 bounds of ~50 steps) is nil
     n_estimators: int = 30
     min_samples_leaf: int = 10
     seed: int = 0
     _model: FlatForest | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.iterations < 1 or self.n_estimators < 1 or self.min_samples_leaf < 1:
+            raise ValueError("TreeFQI: iterations, n_estimators and min_samples_leaf must be >= 1")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"TreeFQI: gamma must be in [0, 1], got {self.gamma!r}")
 
     def _inputs(self, features: np.ndarray, actions: np.ndarray) -> np.ndarray:
         return np.column_stack([features, unit_gains(actions)])
@@ -154,12 +160,16 @@ class TreeFQI:
 
         inputs = self._inputs(data.features, data.actions)
         discount = np.where(data.fell, 0.0, self.gamma ** data.steps)
+        n, c = len(data), len(self.candidates)
+        next_inputs = self._inputs(np.repeat(data.next_features, c, axis=0), np.tile(self.candidates, (n, 1)))
         targets = data.rewards.copy()
         for _ in range(self.iterations):
+            # the bulk predictions of the fit by scikit-learn's compiled trees; the flat copy (the same values)
+            # serves the decisions one at a time, where scikit-learn's per-call overhead is what costs
             model = ExtraTreesRegressor(n_estimators=self.n_estimators, min_samples_leaf=self.min_samples_leaf,
-                                        random_state=self.seed)
-            self._model = FlatForest.from_sklearn(model.fit(inputs, targets))
-            targets = data.rewards + discount * self.q_values(data.next_features).max(axis=1)
+                                        random_state=self.seed).fit(inputs, targets)
+            targets = data.rewards + discount * model.predict(next_inputs).reshape(n, c).max(axis=1)
+        self._model = FlatForest.from_sklearn(model)
         return self
 
 
