@@ -10,15 +10,18 @@ from typing import Any, Literal, get_args
 from hopper_core.control.gains import GAIN_RANGES, HAND_TUNED
 from hopper_core.learning.online import ALGORITHMS, LearnerConfig
 from hopper_core.learning.qfunction import KERNEL_NORMS, UPDATE_RULES
+from hopper_core.learning.retune import RetuneConfig
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec
 
-Policy = Literal["fixed", "random", "learning", "schedule"]
+Policy = Literal["fixed", "random", "learning", "schedule", "retune"]
 POLICIES: tuple[Policy, ...] = get_args(Policy)
 D = LearnerConfig()
+R = RetuneConfig()
 PARAMS = [
-    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, online learning, or a learned "
-              "schedule from schedule_file", choices=POLICIES),
+    ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, online learning, a learned "
+              "schedule from schedule_file, or retune (one gain vector per episode by GP-UCB, for slow change such "
+              "as wear)", choices=POLICIES),
     ParamSpec("schedule_file", "", "schedule policy: a learned schedule (.npz written by hopper learn "
               "--save-schedule): tree fitted-Q values over candidate gains, greedy over its baseline"),
     ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
@@ -46,7 +49,16 @@ PARAMS = [
               read_only=True),
     ParamSpec("warmup_bounds", D.warmup_bounds, "learning from scratch: random bounds before the fit "
               "(>= n_kernels)", 1, 1_000_000_000, read_only=True),
-    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz), resumed at start if it "
+    ParamSpec("retune_prior_file", "", "retune: the prior sweep (JSON of hopper adapt: candidates and their "
+              "returns on the healthy robot); empty = the hand-tuned gains alone, at retune_prior_return",
+              read_only=True),
+    ParamSpec("retune_prior_return", 450.0, "retune without a prior file: the return assumed for the hand-tuned "
+              "gains", -1e6, 1e6, read_only=True),
+    ParamSpec("retune_beta", R.beta, "retune: width of the upper bound, posterior standard deviations", 0.0, 10.0),
+    ParamSpec("retune_memory", R.memory, "retune: episodes after which an observation's noise variance has "
+              "doubled (how fast it forgets the robot as it was)", 1e-3, 1e9),
+    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz); retune: the retuner's "
+              "observations (.npz, written after every episode); resumed at start if it "
               "exists; empty = no checkpoints", read_only=True),
     ParamSpec("checkpoint_every_bounds", 500, "learning: write the checkpoint every this many decisions "
               "(0 = only when the node stops)", 0, 1_000_000_000),
@@ -62,6 +74,7 @@ POLICY_PARAMS: dict[Policy, frozenset[str]] = {
     "random": frozenset({"policy", "seed"}),
     "learning": frozenset({"policy", *LIVE_LEARNING}),
     "schedule": frozenset({"policy", "schedule_file"}),
+    "retune": frozenset({"policy", "retune_beta", "retune_memory"}),
 }
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""

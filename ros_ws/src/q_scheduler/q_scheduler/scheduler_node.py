@@ -42,6 +42,7 @@ from hopper_core.learning.online import (
     q_digest,
 )
 from hopper_core.learning.qfunction import QFileError, RBFQFunction
+from hopper_core.learning.retune import EpisodeRetuner
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     FatalNodeError,
@@ -53,6 +54,7 @@ from hopper_ros.node_tools import (
     spin_with_poller,
 )
 from q_scheduler import parameters as p
+from q_scheduler.episode_retune import make_retuner, retune_config
 
 
 class SchedulerNode(Node):
@@ -62,6 +64,7 @@ class SchedulerNode(Node):
         self.values = declare_parameters(self, p.PARAMS, p.check)
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
+        self.retuner: EpisodeRetuner | None = None
         self._episode: int | None = None
         self._bound_ns: int | None = None  # simulated time of the last /hopper/bound message
         self._since_checkpoint = 0
@@ -96,6 +99,11 @@ class SchedulerNode(Node):
             self.policy = RandomGainsPolicy(seed=v["seed"])
             if self._episode is not None:  # made mid-episode: draw from (seed, episode), as from its start
                 self.policy.begin_episode(self._episode)
+        elif v["policy"] == "retune":
+            if self.retuner is None:
+                self.retuner = make_retuner(v, self.checkpoint_path, self.get_logger().info, self.get_logger().error)
+            self.retuner.config = retune_config(v, self.retuner.config)
+            self.policy = self.retuner
         elif v["policy"] == "schedule":
             if not v["schedule_file"]:
                 raise ValueError(f"{hi.SCHEDULER_NODE}: policy schedule needs schedule_file (a .npz of hopper learn)")
@@ -167,6 +175,11 @@ class SchedulerNode(Node):
             self._episode = bound.episode
             self.policy.begin_episode(bound.episode)
         self._bound_ns = bound.time_ns
+        if self.policy is self.retuner and self.retuner is not None and (bound.bound > 0 or bound.done):
+            self.retuner.add_reward(bound.reward)
+            if bound.done:  # learn from the episode now (the next begins with the choice made here)
+                self.retuner.finish_episode()
+                self._checkpoint()
         if self.policy is self.learner and self.learner is not None:
             try:
                 self._learn(self.learner, bound)
@@ -180,8 +193,8 @@ class SchedulerNode(Node):
             return
         gains = self.policy.choose_at(bound.state, bound.bound, bound.command)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
-        if isinstance(self.policy, GreedyFQIPolicy) and self.policy.last_values is not None:
-            self.q_values_pub.publish(hi.q_values_to_msg(self.policy.q.candidates, self.policy.last_values,
+        if isinstance(self.policy, GreedyFQIPolicy | EpisodeRetuner) and self.policy.last_values is not None:
+            self.q_values_pub.publish(hi.q_values_to_msg(self.policy.candidate_array, self.policy.last_values,
                                                          self.policy.last_index, bound.time_ns))
 
     def _learn(self, learner: OnlineLearner, bound: hi.BoundMessage) -> None:
@@ -226,17 +239,24 @@ class SchedulerNode(Node):
         """Write the checkpoint if there is a path and a Q-function; a failure is logged, not fatal."""
         self._since_checkpoint = 0
         path = self.checkpoint_path
-        if path is None or self.learner is None:
+        state = self.retuner if self.policy is self.retuner else self.learner
+        if path is None or state is None:
             return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            return self.learner.save_checkpoint(path)
+            return state.save(path) if state is self.retuner else self.learner.save_checkpoint(path)
         except (OSError, QFileError) as exc:  # QFileError: a Q-function save() refuses (non-finite values)
             self.log.warn("checkpoint", f"could not write the checkpoint {path}: {exc}")
             return None
 
     def close(self) -> None:
         """Save the learner on the way out (run_node calls this before it exits, Ctrl-C included)."""
+        if self.retuner is not None and self.policy is self.retuner and self.checkpoint_path is not None:
+            written = self._checkpoint()
+            print(f"[INFO] [{hi.SCHEDULER_NODE}]: saved the retuner to {written} ({self.retuner.episodes} episodes)"
+                  if written else f"[WARN] [{hi.SCHEDULER_NODE}]: the retuner was not saved", file=sys.stderr,
+                  flush=True)
+            return
         if self.learner is None or self.checkpoint_path is None or self._diverged:
             return
         written = self._checkpoint()

@@ -192,6 +192,10 @@ class GreedyFQIPolicy(GainsPolicy):
         self.last_values: np.ndarray | None = None  # Q of every candidate at the last decision (for a display)
         self.last_index = -1
 
+    @property
+    def candidate_array(self) -> np.ndarray:
+        return self.q.candidates
+
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return self.choose_at(state, bound, (0.0, 0.0))
 

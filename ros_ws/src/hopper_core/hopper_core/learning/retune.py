@@ -40,7 +40,7 @@ softer attitude servo a weak hip needs (kp_att 5-15)."""
 
 @dataclass(frozen=True)
 class RetuneConfig:
-    beta: float = 1.0  # width of the upper bound, in posterior standard deviations
+    beta: float = 0.5  # width of the upper bound, in posterior sds (1.0 explored too long: docs/learning.md)
     memory: float = 50.0  # episodes after which an observation's noise variance has doubled
     length_scale: float = 0.3  # of the kernel, in unit gains (a third of a safe range)
     amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
@@ -87,6 +87,8 @@ class EpisodeRetuner(GainsPolicy):
         self.centre = float(np.mean([r for _, r in prior]))
         self.observed: list[tuple[int, float, float]] = [(self._index[g], r, -config.memory) for g, r in prior]
         self.episodes = 0  # episodes played (the age of the prior is counted from the first)
+        self.last_values: np.ndarray | None = None
+        self.last_index = -1
         self.current = self._choose()
         self._return: float | None = None
 
@@ -106,7 +108,13 @@ class EpisodeRetuner(GainsPolicy):
         return mean + self.config.beta * sd
 
     def _choose(self) -> int:
-        return int(np.argmax(self.upper_bounds()))
+        self.last_values = self.upper_bounds()  # what it believes of every candidate (for a display)
+        self.last_index = int(np.argmax(self.last_values))
+        return self.last_index
+
+    @property
+    def candidate_array(self) -> np.ndarray:
+        return np.array([g.as_array() for g in self.candidates])
 
     def observe(self, gains: Gains, episode_return: float) -> None:
         """One episode's return with these gains (one of the candidates); then the next episode's choice."""
@@ -130,8 +138,12 @@ class EpisodeRetuner(GainsPolicy):
         return self.gains
 
     def end_bound(self, record: BoundRecord) -> None:
+        self.add_reward(record.reward)
+
+    def add_reward(self, reward: float) -> None:
+        """What a bound of this episode earned (the node calls this for each /hopper/bound message)."""
         if self._return is not None:
-            self._return += record.reward
+            self._return += reward
 
     def finish_episode(self) -> None:
         """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end)."""
