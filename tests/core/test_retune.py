@@ -22,9 +22,10 @@ def test_the_posterior_interpolates_the_data_and_is_unsure_far_from_them():
 
 
 def landscape(gains: Gains, worn: bool) -> float:
-    """A made-up robot: before the wear kp_att 30 is best; after it, kp_att 10 (as a weak hip needs)."""
-    best = 10.0 if worn else 30.0
-    return 450.0 - 0.15 * (gains.kp_att - best) ** 2 - 200.0 * (gains.k_foot - 0.08) ** 2
+    """A made-up robot: before the wear kp_att 30 is best; after it, kp_att 10 (as a weak hip needs), and the old
+    best loses 160 (a weak hip falls with a stiff attitude servo)."""
+    best, curvature = (10.0, 0.4) if worn else (30.0, 0.15)
+    return 450.0 - curvature * (gains.kp_att - best) ** 2 - 200.0 * (gains.k_foot - 0.08) ** 2
 
 
 def play(retuner: EpisodeRetuner, episodes: int, worn_from: int, seed: int = 0) -> list[Gains]:
@@ -52,12 +53,18 @@ def test_before_the_wear_it_plays_the_best_of_its_prior_and_after_it_finds_the_n
     assert loss_before < 0.02 * 450.0
 
 
-def test_without_ageing_the_old_robot_s_data_hold_it_back():
-    forgetting = EpisodeRetuner(healthy_prior(), RetuneConfig(memory=20.0))
-    stubborn = EpisodeRetuner(healthy_prior(), RetuneConfig(memory=1e9))
-    k_forgetting = [g.kp_att for g in play(forgetting, 90, worn_from=50)[-20:]]
-    k_stubborn = [g.kp_att for g in play(stubborn, 90, worn_from=50)[-20:]]
-    assert np.mean(np.abs(np.array(k_forgetting) - 10.0)) < np.mean(np.abs(np.array(k_stubborn) - 10.0))
+def test_an_old_observation_counts_less_than_a_new_one():
+    retuner = EpisodeRetuner([(HAND_TUNED, 300.0)], RetuneConfig(memory=10.0), candidates=RETUNE_GRID[:3])
+    for _ in range(40):  # time passes on other gains
+        retuner.observe(RETUNE_GRID[0], 450.0)
+    retuner.observe(HAND_TUNED, 500.0)
+    mean, _ = retuner.posterior()
+    assert mean[retuner.candidates.index(HAND_TUNED)] > 400.0  # the new 500 outweighs the old 300
+    stubborn = EpisodeRetuner([(HAND_TUNED, 300.0)], RetuneConfig(memory=1e9), candidates=RETUNE_GRID[:3])
+    for _ in range(40):
+        stubborn.observe(RETUNE_GRID[0], 450.0)
+    stubborn.observe(HAND_TUNED, 500.0)
+    assert stubborn.posterior()[0][stubborn.candidates.index(HAND_TUNED)] < 420.0  # without ageing: half way
 
 
 def test_as_a_policy_it_keeps_one_vector_for_an_episode_and_learns_its_return():
