@@ -34,6 +34,7 @@ def main() -> None:
     args = parser.parse_args()
     config = LearnConfig()
     policy, choice = learn_one(DEMO, HAND_TUNED, 0, config, args.workers)
+    SCHEDULE.parent.mkdir(parents=True, exist_ok=True)
     save_schedule(policy, SCHEDULE, provenance=f"python tools/demo_schedule.py: scenario demo, training seed 0, "
                   f"{config.budget} training-split episodes around the hand-tuned gains; {config}")
     heldout = range(args.heldout)
