@@ -9,14 +9,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from std_msgs.msg import Float64MultiArray
 
 from hopper_bringup import graph_tools
 from hopper_bringup.launcher import find_executable
-from hopper_core.control.gains import HAND_TUNED
+from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
+from hopper_core.learning.retune import EpisodeRetuner
 from hopper_core.robot.initial_conditions import training_set
+from hopper_core.task.episode import run_episode
+from hopper_core.task.scenarios import Scenario
 from hopper_ros import interfaces as hi
 
 from .graph_harness import NodeOutput, Observer, hopper_launch, launch_env, reserved_domain, running_graph, wait_for
@@ -236,3 +240,45 @@ def test_a_resumed_hopper_launch_learn_continues_with_the_training_starts_it_has
     assert "its learner has begun 2 episodes; training continues from start 2" in outputs[1]
     assert f"episode 0: {starts[2]}" in outputs[1] and f"episode 1: {starts[3]}" in outputs[1]
     assert int(float(RBFQFunction.load(checkpoint).settings["online_episodes_seen"])) == 4
+
+
+def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
+    short = Scenario("short", seed=3, duration_s=2.0, command_speed=(0.2, 0.5), tilt_sd_deg=4.0)
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(short.to_dict()))
+    checkpoint = tmp_path / "retuner.npz"
+    episodes = 4
+    overrides = {"hopper_sim": {"episodes": episodes, "scenario": str(path), "scenario_split": "train",
+                                "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "retune", "checkpoint_path": str(checkpoint),
+                                 "retune_prior_return": 300.0}}
+    bounds: list[hi.BoundMessage] = []
+    beliefs: list[np.ndarray] = []
+    with running_graph(overrides) as (graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
+                                          lambda m: beliefs.append(np.array(m.data[1:]).reshape(-1, 5)),
+                                          hi.Q_VALUES_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: sum(b.done for b in bounds) >= episodes, 240, f"{episodes} episodes")
+        observer.wait_for(lambda: checkpoint.exists() and EpisodeRetuner.load(checkpoint).episodes >= episodes, 30,
+                          "the checkpoint of the last episode")
+    per_episode = [{b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)} for e in range(episodes)]
+    assert all(len(g) == 1 for g in per_episode)  # one gain vector for a whole episode
+    reference = EpisodeRetuner([(HAND_TUNED, 300.0)])
+    played = []
+    for e in range(episodes):
+        ic, config = short.episode("train", e)
+        result = run_episode(ic, reference, config, episode=e)
+        played.append(result.bounds[0].gains)
+        assert sum(b.reward for b in bounds if b.episode == e) == pytest.approx(result.total_reward, abs=1e-9)
+    assert [next(iter(g)) for g in per_episode] == played
+    assert len(set(played)) > 1  # it tried more than the gains it started from
+    reference.finish_episode()
+    saved = EpisodeRetuner.load(checkpoint)
+    assert saved.episodes == episodes and saved.gains == reference.gains
+    chosen = {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs}
+    assert chosen == set(played) and all(np.all(np.isfinite(t[:, 3])) for t in beliefs)
+    assert not any("Traceback" in line for line in graph.output)
