@@ -89,13 +89,21 @@ def _sweep_job(args: tuple) -> np.ndarray:
     return sweep(*args)
 
 
+def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
+    """The pre-wear sweep of one seed (every candidate on ``prior_episodes`` healthy starts), as the JSON that
+    ``hopper_core.learning.retune.sweep_prior`` and the node's ``retune_prior_file`` read."""
+    starts = sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
+    returns = sweep(config.candidates, starts, WearProfile())
+    return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
+
+
 def _run_job(args: tuple[AdaptConfig, str, int, Gains]) -> dict[str, Any]:
     config, name, seed, retune = args
     profile = PROFILES[name]
     starts = wear_starts(seed, config.episodes_before + config.episodes_after)
-    prior_starts = sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
-    prior_returns = sweep(config.candidates, prior_starts, WearProfile())
-    prior = [(g, float(r)) for g, row in zip(config.candidates, prior_returns, strict=True) for r in row]
+    sweep_data = prior_sweep(config, seed)
+    prior = [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
+             for r in row]
     learner = EpisodeRetuner(prior, config.retuner, config.candidates)
     online = returns_of(learner, starts, config.episodes_before, profile)
     played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
@@ -168,6 +176,7 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")
+    (out_dir / "prior_sweep.json").write_text(json.dumps(prior_sweep(config, config.seeds[0])) + "\n")
     (out_dir / "retune_sweep.json").write_text(json.dumps(
         {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
          for name, (_, means) in retunes.items()}) + "\n")

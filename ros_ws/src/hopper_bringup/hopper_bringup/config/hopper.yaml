@@ -42,7 +42,7 @@ raibert_controller:
 q_scheduler:
   ros__parameters:
     use_sim_time: true
-    policy: fixed             # fixed | random | learning
+    policy: fixed             # fixed | random | learning | schedule | retune
     k_foot: 0.08              # fixed policy
     kp_att: 30.0
     kd_att: 0.1
@@ -64,3 +64,10 @@ q_scheduler:
     checkpoint_path: ""       # e.g. /var/lib/hopper/online_q.npz; resumed at start if it exists
     checkpoint_every_bounds: 500
     initial_q_file: ""        # start from this Q-function (.npz) when there is no checkpoint
+    # schedule: a learned schedule (tree FQI, .npz of hopper learn --save-schedules; hopper launch --schedule)
+    schedule_file: ""
+    # retune (one gain vector per episode by GP-UCB over ageing episode returns; hopper_core/learning/retune.py)
+    retune_prior_file: ""     # a prior sweep (JSON); empty: the hand-tuned gains alone at retune_prior_return
+    retune_prior_return: 450.0
+    retune_beta: 0.5          # width of the upper bound, posterior sds
+    retune_memory: 50.0       # episodes after which an observation's noise variance has doubled

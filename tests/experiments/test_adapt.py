@@ -1,0 +1,31 @@
+"""The adaptation experiment's pipeline (a tiny run: the numbers mean nothing) and its prior sweep as the node
+reads it."""
+
+import json
+
+import pytest
+
+from hopper_core.learning.retune import EpisodeRetuner, sweep_prior
+from hopper_experiments.adapt import AdaptConfig, main, run
+
+
+def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
+    summary = run(AdaptConfig.quick(), tmp_path, workers=2)
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk == json.loads(json.dumps(summary))
+    p = on_disk["profiles"]["weak_hip"]
+    assert {"n_seeds", "diff_online_vs_unchanged", "diff_online_vs_unchanged_ci_low", "pre_wear_diff_vs_hand_tuned",
+            "retune_gains", "diff_retune_vs_unchanged"} <= p.keys()
+    low, mean, high = (p[f"diff_online_vs_unchanged{s}"] for s in ("_ci_low", "", "_ci_high"))
+    assert low <= mean <= high
+    runs = json.loads((tmp_path / "runs.json").read_text())
+    assert len(runs[0]["gp_ucb"]) == len(runs[0]["unchanged"]) == 8 and len(runs[0]["retune"]) == 4
+    prior = sweep_prior(tmp_path / "prior_sweep.json")  # what q_scheduler's retune_prior_file reads
+    assert len(prior) == len(AdaptConfig.quick().candidates) and EpisodeRetuner(prior).gains is not None
+
+
+def test_a_bad_profile_is_refused_by_name(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--profiles", "rusty", "--quick"])
+    assert exc.value.code == 2
+    assert "unknown profile 'rusty'" in capsys.readouterr().err
