@@ -20,10 +20,13 @@ $(STAMP): requirements.txt $(PACKAGE_FILES)
 	$(PIP) install --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
 	@touch $(STAMP)
 
-# `make demo SCENARIO=push` shows a scenario's episode (speed commands, pushes, ...) instead of the test set's.
-SCENARIO ?=
+# `make demo`: the demo scenario (two speed steps and a kick) with the shipped learned schedule, so the hop table and
+# gains.png show the gains moving with the operating point. `make demo SCHEDULE=` runs the hand-tuned gains
+# instead; `make demo SCENARIO=push SCHEDULE=` another scenario; `make demo SCENARIO= SCHEDULE=` the report's test set.
+SCENARIO ?= demo
+SCHEDULE ?= demo
 demo: $(STAMP)
-	$(VENV)/bin/hopper demo $(if $(SCENARIO),--scenario $(SCENARIO))
+	$(VENV)/bin/hopper demo $(if $(SCENARIO),--scenario $(SCENARIO)) $(if $(SCHEDULE),--schedule $(SCHEDULE))
 
 test: $(STAMP)
 	$(PY) -m ruff check .
