@@ -44,6 +44,25 @@ def test_demo_leaves_a_run_folder_that_hopper_plot_can_draw_again(tmp_path):
     assert missing.returncode == 1 and "no such run folder" in missing.stderr
 
 
+def test_make_demo_s_command_shows_the_shipped_schedule_moving_the_gains(tmp_path):
+    run = tmp_path / "run"
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        try:  # what `make demo` runs
+            demo = run_hopper(["demo", "--scenario", "demo", "--schedule", "--hops", "16", "--episodes", "1",
+                               "--out", str(run)], env)
+        finally:
+            clean_shared_memory()
+    assert demo.returncode == 0, demo.stdout[-2000:] + demo.stderr[-2000:]
+    rows = [line.split() for line in demo.stdout.splitlines() if line.startswith("  0 ")]
+    gains = {tuple(row[7:10]) for row in rows}
+    assert len(rows) == 16 and ("0.080", "30.00", "0.100") in gains and len(gains) > 1  # scheduled, not constant
+    assert {"gains.png", "q_values.png"} <= {p.name for p in run.iterdir()}  # what the schedule believed, drawn
+    bad = run_hopper(["demo", "--schedule", str(tmp_path / "none.npz")], env, timeout=60)
+    assert bad.returncode != 0 and "--schedule" in bad.stderr and "no such schedule file" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
+
 def test_plot_and_gui_without_a_display_are_refused_with_one_line_before_anything_starts(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     result = run_hopper(["launch", "--plot", "--episodes", "1"], env, timeout=60)

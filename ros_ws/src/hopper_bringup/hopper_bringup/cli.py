@@ -113,13 +113,13 @@ def scenario_args(name: str, mode: str) -> tuple[list[str], list[str]]:
     """The simulation's and the controller's overrides that run a scenario (checked here, in one line): in
     lockstep the controller pairs the simulation's stamped /cmd_vel with each tick (the in-process trajectory);
     in realtime it takes each command from the next tick on."""
-    from hopper_core.task.scenarios import SCENARIOS, load_scenario
+    from hopper_core.task.scenarios import NAMED, load_scenario
 
     try:
         scenario = load_scenario(name)
     except ValueError as exc:
         raise ConfigError(f"--scenario: {exc}") from None
-    value = name if name in SCENARIOS else str(Path(name).expanduser().absolute())
+    value = name if name in NAMED else str(Path(name).expanduser().absolute())
     stamped = scenario.has_command and mode == "lockstep"
     return ["-p", f"scenario:={value}"], (["-p", "cmd_vel_mode:=stamped"] if stamped else [])
 
@@ -253,7 +253,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     keep_dds_on_this_host()
     bag = (Path(args.out) / "graph.mcap") if args.out else default_record_path()
     node_args = _node_args(argparse.Namespace(mode="lockstep", episodes=args.episodes, set=args.set,
-                                              learn=demo_checkpoint(args.learn, bag.parent), scenario=args.scenario))
+                                              learn=demo_checkpoint(args.learn, bag.parent), scenario=args.scenario,
+                                              schedule=args.schedule))
     node_args["hopper_sim"] += ["-p", "start_paused:=true"]  # unpaused by the recorder once all listen
     config = _config(args)
     launcher = Launcher(config, node_args, show=lambda _n, line: "WARN" in line or "ERROR" in line)
