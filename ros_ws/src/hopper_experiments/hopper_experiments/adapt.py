@@ -55,7 +55,7 @@ class AdaptConfig:
     episodes_after: int = 100
     horizon: int = 100  # the target: the block ending this many episodes after the wear
     block: int = 25
-    prior_episodes: int = 3  # per candidate, healthy robot, simulation
+    prior_episodes: int = 10  # per candidate, healthy robot, simulation (3 let two falls of the starts set the level)
     retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
     candidates: tuple[Gains, ...] = (HAND_TUNED, *RETUNE_GRID)

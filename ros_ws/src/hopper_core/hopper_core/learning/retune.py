@@ -45,14 +45,19 @@ class RetuneConfig:
     length_scale: float = 0.3  # of the kernel, in unit gains (a third of a safe range)
     amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
     noise: float = 1.0  # sd of one episode's return about its gains' mean (a fall costs ~4), in units of ``scale``
+    # 0 and 0 by measurement: a learned common level makes a drop of the gains in use a drop of every candidate,
+    # so the retuner never leaves them after a wear (docs/learning.md); kept for other uses
+    level_sd: float = 0.0  # prior sd of the return level of every candidate at once (learned from the episodes)
+    prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
 
     def __post_init__(self) -> None:
         for name in ("memory", "length_scale", "amplitude", "noise", "scale"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RetuneConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if not self.beta >= 0:
-            raise ValueError(f"RetuneConfig.beta must be >= 0, got {self.beta!r}")
+        for name in ("beta", "level_sd", "prior_offset_sd"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"RetuneConfig.{name} must be >= 0, got {getattr(self, name)!r}")
 
 
 def matern52(a: np.ndarray, b: np.ndarray, length_scale: float) -> np.ndarray:
@@ -62,15 +67,23 @@ def matern52(a: np.ndarray, b: np.ndarray, length_scale: float) -> np.ndarray:
 
 
 def gp_posterior(x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, query: np.ndarray, length_scale: float,
-                 amplitude: float) -> tuple[np.ndarray, np.ndarray]:
-    """Posterior mean and sd at ``query`` of a zero-mean GP observed at ``x`` with per-observation noise."""
-    k = amplitude**2 * matern52(x, x, length_scale) + np.diag(noise_var)
-    ks = amplitude**2 * matern52(query, x, length_scale)
-    chol = np.linalg.cholesky(k)
+                 amplitude: float, level_sd: float = 0.0, prior_offset_sd: float = 0.0,
+                 from_prior: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior mean and sd at ``query`` of a GP observed at ``x`` with per-observation noise.
+
+    f(x) = level + g(x), g ~ GP(0, amplitude^2 Matern), level ~ N(0, level_sd^2): the return level is learned from
+    the data. Observations marked ``from_prior`` carry one more unknown constant, N(0, prior_offset_sd^2): a sweep
+    made on another robot (the healthy one, other starts) says how the candidates differ, not how much the robot
+    earns now."""
+    same = level_sd**2 + amplitude**2 * matern52(x, x, length_scale) + np.diag(noise_var)
+    if from_prior is not None:
+        same = same + prior_offset_sd**2 * np.outer(from_prior, from_prior)
+    cross = level_sd**2 + amplitude**2 * matern52(query, x, length_scale)
+    chol = np.linalg.cholesky(same)
     alpha = np.linalg.solve(chol.T, np.linalg.solve(chol, y))
-    v = np.linalg.solve(chol, ks.T)
-    var = np.maximum(amplitude**2 - np.sum(v * v, axis=0), 0.0)
-    return ks @ alpha, np.sqrt(var)
+    v = np.linalg.solve(chol, cross.T)
+    var = np.maximum(level_sd**2 + amplitude**2 - np.sum(v * v, axis=0), 0.0)
+    return cross @ alpha, np.sqrt(var)
 
 
 class EpisodeRetuner(GainsPolicy):
@@ -99,8 +112,9 @@ class EpisodeRetuner(GainsPolicy):
         idx = np.array([i for i, _, _ in self.observed])
         y = (np.array([r for _, r, _ in self.observed]) - self.centre) / c.scale
         age = self.episodes - np.array([t for _, _, t in self.observed])
+        from_prior = np.array([t < 0 for _, _, t in self.observed], dtype=float)
         mean, sd = gp_posterior(self._unit[idx], y, c.noise**2 * (1.0 + age / c.memory), self._unit, c.length_scale,
-                                c.amplitude)
+                                c.amplitude, c.level_sd, c.prior_offset_sd, from_prior)
         return self.centre + c.scale * mean, c.scale * sd
 
     def upper_bounds(self) -> np.ndarray:
