@@ -118,3 +118,17 @@ def test_a_checkpoint_resumes_the_same_retuner_and_a_bad_file_is_refused(tmp_pat
         EpisodeRetuner.load(tmp_path / "nan.npz")
     with pytest.raises(QFileError, match="no such retuner"):
         EpisodeRetuner.load(tmp_path / "missing.npz")
+
+
+def test_a_learned_level_moves_every_candidate_with_the_data():
+    x = np.array([[0.5, 0.5, 0.5]] * 3)
+    y = np.full(3, 3.0)  # far above the prior mean of 0
+    far = np.array([[0.0, 0.0, 0.0]])
+    without, _ = gp_posterior(x, y, np.full(3, 0.1), far, 0.1, 1.0)
+    with_level, _ = gp_posterior(x, y, np.full(3, 0.1), far, 0.1, 1.0, level_sd=5.0)
+    assert abs(without[0]) < 0.1 and with_level[0] > 2.5  # a far candidate: the prior's 0, or the data's level
+    prior = np.array([1.0, 1.0, 0.0])  # two of the three from a prior sweep, whose level is not trusted
+    trusted, _ = gp_posterior(x, np.array([0.0, 0.0, 3.0]), np.full(3, 0.1), x[:1], 0.1, 1.0)
+    offset, _ = gp_posterior(x, np.array([0.0, 0.0, 3.0]), np.full(3, 0.1), x[:1], 0.1, 1.0, prior_offset_sd=5.0,
+                             from_prior=prior)
+    assert trusted[0] < 1.5 < 2.5 < offset[0]  # with an offset the one robot episode sets the value

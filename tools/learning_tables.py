@@ -1,0 +1,56 @@
+"""The README's tables of the learners, from results/scenarios/learning.json and results/adaptation/summary.json.
+
+    python tools/learning_tables.py
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def learning_table() -> str:
+    learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
+    headroom = json.loads((ROOT / "results/scenarios/headroom.json").read_text())["scenarios"]
+    rows = ["| scenario | best fixed (falls of 300) | tree FQI, 5 seeds (falls per seed) "
+            "| FQI minus best fixed, paired | oracle's gap | captured (on the oracle's 60) | margins chosen "
+            "| budget, episodes |",
+            "|---|---:|---:|---:|---:|---:|---|---:|"]
+    for name, r in learning["scenarios"].items():
+        f = r["learners"]["tree_fqi"]
+        margins = ", ".join(f"{c['margin']:g}" for c in f["per_seed_choice"])
+        gap = headroom[name]["diff_oracle_per_bound_vs_best_fixed"]
+        rows.append(f"| {name} | {f['atr_best_fixed']:.1f} ({f['falls_best_fixed']}) "
+                    f"| {f['atr']:.1f} ({f['falls']:.1f}) "
+                    f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
+                    f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
+                    f"| {f['captured_fraction']:.2f} ({f['captured_fraction_on_oracle_subset']:.2f}) | {margins} "
+                    f"| {f['training_episodes']} |")
+    return "\n".join(rows) + f"\n\nWall time {learning['wall_s'] / 60:.1f} min."
+
+
+def adaptation_table() -> str:
+    summary = json.loads((ROOT / "results/adaptation/summary.json").read_text())
+    rows = ["| wear profile | unchanged, after (hand-tuned before) | GP-UCB after | retune after (its gains) "
+            "| GP-UCB minus unchanged, paired | share of the retune's gain, episodes 76-100 "
+            "| before the wear, minus hand-tuned |",
+            "|---|---:|---:|---:|---:|---:|---:|"]
+    for name, p in summary["profiles"].items():
+        g = p["retune_gains"]
+        wear = ", ".join(f"{k} {v:g}" for k, v in p["wear_profile"].items())
+        rows.append(f"| {name} ({wear}) | {p['return_unchanged_after']:.1f} ({p['return_hand_tuned_before']:.1f}) "
+                    f"| {p['return_online_after']:.1f} | {p['return_retune_after']:.1f} ({g['k_foot']:g}, "
+                    f"{g['kp_att']:g}, {g['kd_att']:g}) | {p['diff_online_vs_unchanged']:+.1f} "
+                    f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}] "
+                    f"| {p['fraction_of_retune_at_100']:.2f} | {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
+                    f"[{p['pre_wear_diff_vs_hand_tuned_ci_low']:.1f}, "
+                    f"{p['pre_wear_diff_vs_hand_tuned_ci_high']:.1f}] |")
+    return "\n".join(rows) + f"\n\nWall time {summary['wall_s'] / 60:.1f} min."
+
+
+if __name__ == "__main__":
+    print(learning_table())
+    print()
+    print(adaptation_table())
