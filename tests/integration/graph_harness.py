@@ -43,18 +43,23 @@ EVERY_MESSAGE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100_000, r
                                durability=DurabilityPolicy.VOLATILE)
 """An observer of a per-tick topic: a reader history that never drops what the writer delivered."""
 
-MIN_TICKS_SEEN = 0.9
-"""Share of an episode's ticks a per-tick observer must have seen. The writer's history (interfaces.PER_TICK_DEPTH)
-bounds how long the observer may be starved of the CPU; on 2 loaded cores it was exceeded once in CI (one
-/hopper/odom lost at 4.44 s, with a history of 100). A lost message is the observer's loss, not the graph's: the
-nodes pair every tick by stamp, so the comparison is made on every tick seen, and most must be."""
+MIN_TICKS_SEEN = 0.25
+"""Share of an episode's ticks a per-tick observer must have seen, all of them after its first. The writers keep a
+whole episode (interfaces.PER_TICK_DEPTH), so a RELIABLE reader loses nothing once both sides have matched; but the
+publisher's side can match the observer a while after the observer's side matched it (on 2 cores under a load of
+6 an observer saw only 161 of 499 /hopper/odom messages), and what was published before that is gone (VOLATILE).
+So the observer may miss a prefix, never a message in the middle; the comparison is made on every tick it saw."""
 
 
 def ticks_seen(received: Mapping[int, object], times_s: Sequence[float]) -> list[int]:
-    """The stamps (ns) of these ticks that the observer received; fails if fewer than MIN_TICKS_SEEN of them."""
+    """The stamps (ns) of these ticks that the observer received: a missed prefix at most, then every one of them,
+    and at least MIN_TICKS_SEEN of all."""
     stamps = [round(t * 1e9) for t in times_s]
     seen = [ns for ns in stamps if ns in received]
     assert len(seen) >= MIN_TICKS_SEEN * len(stamps), f"the observer saw {len(seen)} of {len(stamps)} ticks"
+    first = stamps.index(seen[0])
+    assert seen == stamps[first:], f"the observer lost ticks in the middle: {len(stamps) - first - len(seen)} of " \
+                                   f"{len(stamps) - first} after its first"
     return seen
 
 
