@@ -67,14 +67,15 @@ def test_lockstep_graph_reproduces_the_in_process_trajectory():
                  "q_scheduler": {"policy": "random", "seed": 11}}
     poses: dict[int, np.ndarray] = {}
     bounds: list[hi.BoundMessage] = []
+    reference = run_episode(test_set()[case], RandomGainsPolicy(seed=11), EpisodeConfig(), record=True, episode=0)
+    ref = reference.trajectory
+    last = round(ref[-2, 0] * 1e9)  # the last tick's odometry can arrive after the done bound (another topic)
     with running_graph(overrides) as (_graph, observer, _):
         observer.node.create_subscription(Odometry, hi.ODOM_TOPIC,
                                           lambda m: poses.update({hi.ns_of(m.header.stamp): m}), EVERY_MESSAGE_QOS)
         collect_bounds(observer, bounds)
         observer.start_sim()
-        observer.wait_for(lambda: any(b.done for b in bounds), 120, "the episode to finish")
-    reference = run_episode(test_set()[case], RandomGainsPolicy(seed=11), EpisodeConfig(), record=True, episode=0)
-    ref = reference.trajectory
+        observer.wait_for(lambda: any(b.done for b in bounds) and last in poses, 120, "the episode to finish")
     # the state after reward step i is the state at the start of tick 2(i+1)
     index = {round(ref[i, 0] * 1e9): i for i in range(len(ref) - 1)}
     assert len(index) == 499

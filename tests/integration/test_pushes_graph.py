@@ -33,17 +33,18 @@ def test_lockstep_pushes_give_the_in_process_trajectory(kind, fixed, size):
                  "raibert_controller": {"gains_timeout_s": 30.0}}
     poses: dict[int, Odometry] = {}
     bounds: list[hi.BoundMessage] = []
+    pushes = PushConfig(fixed=parse_pushes(fixed, kind, 0.03), random_count=2, random_size=size,
+                        random_window=(0.5, 4.0), kind=kind, duration=0.03, seed=5).for_episode(case)
+    reference = run_episode(test_set()[case], FixedGainsPolicy(), EpisodeConfig(pushes=pushes), record=True)
+    last = round(reference.trajectory[-2, 0] * 1e9)  # its odometry can arrive after the done bound
     with running_graph(overrides) as (graph, observer, _):
         observer.node.create_subscription(Odometry, hi.ODOM_TOPIC,
                                           lambda m: poses.update({hi.ns_of(m.header.stamp): m}), EVERY_MESSAGE_QOS)
         observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
                                           lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
         observer.start_sim()
-        observer.wait_for(lambda: any(b.done for b in bounds), 120, "the episode to finish")
-    pushes = PushConfig(fixed=parse_pushes(fixed, kind, 0.03), random_count=2, random_size=size,
-                        random_window=(0.5, 4.0), kind=kind, duration=0.03, seed=5).for_episode(case)
+        observer.wait_for(lambda: any(b.done for b in bounds) and last in poses, 120, "the episode to finish")
     assert len(pushes) == 4 and any(f"pushes {pushes[0].time!r}," in line for line in graph.output)
-    reference = run_episode(test_set()[case], FixedGainsPolicy(), EpisodeConfig(pushes=pushes), record=True)
     calm = run_episode(test_set()[case], FixedGainsPolicy(), EpisodeConfig(), record=True)
     ref = reference.trajectory
     assert not np.array_equal(ref[:, 1:4], calm.trajectory[:len(ref), 1:4])  # the pushes changed the run

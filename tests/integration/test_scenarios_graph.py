@@ -43,6 +43,9 @@ def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(t
     poses: dict[int, Odometry] = {}
     commands: dict[int, tuple[float, float]] = {}
     bounds: list[hi.BoundMessage] = []
+    ic, config = EVERYTHING.episode("heldout", index)
+    reference = run_episode(ic, RandomGainsPolicy(seed=11), config, record=True, episode=0)
+    last = round(reference.trajectory[-2, 0] * 1e9)  # its odometry can arrive after the done bound
     with running_graph(overrides) as (graph, observer, _):
         node = observer.node
         node.create_subscription(Odometry, hi.ODOM_TOPIC, lambda m: poses.update({hi.ns_of(m.header.stamp): m}),
@@ -52,11 +55,10 @@ def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(t
         node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
                                  lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
         observer.start_sim()
-        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+        observer.wait_for(lambda: any(b.done for b in bounds) and last in poses and last in commands, 180,
+                          "the episode to finish")
     assert any(f"episode 0: everything heldout {index}, " in line for line in graph.output)
-    ic, config = EVERYTHING.episode("heldout", index)
     assert config.command and config.pushes and config.terrain.blocks and config.payloads
-    reference = run_episode(ic, RandomGainsPolicy(seed=11), config, record=True, episode=0)
     ref = reference.trajectory
     rows = {round(row[0] * 1e9): row for row in ref[:-1]}
     for ns in ticks_seen(poses, ref[:-1, 0]):

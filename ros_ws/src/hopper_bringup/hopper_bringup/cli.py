@@ -579,6 +579,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.func in GRAPH_VERBS:  # SIGTERM as Ctrl-C: the verb unwinds (its node destroyed) and exits 0
         signal.signal(signal.SIGTERM, _stop_quietly)
+        # and Ctrl-C itself, even where it was inherited ignored (a job started in the background of a script)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return args.func(args)
     except (ConfigError, FileNotFoundError) as exc:
