@@ -20,6 +20,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.srv import GetParameters
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from hopper_core.control.gains import Gains
@@ -38,6 +39,7 @@ from .graph_harness import (
     wait_for,
 )
 from .graph_harness import write_config as write_graph_config
+from .test_learning_graph import set_paused
 
 pytestmark = pytest.mark.integration
 
@@ -45,6 +47,7 @@ pytestmark = pytest.mark.integration
 CALM_START = {"conditions": "fixed", "ic_roll": 0.0, "ic_pitch": 0.0, "ic_drop_height": 0.2, "ic_vx": 0.0,
               "ic_vy": 0.0}
 # every gains message the scheduler sends (the topic's own QoS keeps only the last one)
+QUIET_S = 1.0  # wall seconds without a /clock message: the paused simulation has finished its tick
 ALL_GAINS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -89,10 +92,18 @@ def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_c
         node.create_subscription(Float64MultiArray, hi.SCHEDULER_STATS_TOPIC,
                                  lambda m: stats.append(hi.SchedulerStatsMessage.from_msg(m)), hi.SCHEDULER_STATS_QOS)
         node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diagnostics.append(counters(m)), 10)
+        clock_seen = [time.monotonic()]
+        node.create_subscription(Clock, hi.CLOCK_TOPIC, lambda _m: clock_seen.append(time.monotonic()), hi.CLOCK_QOS)
         observer.start_sim()
         # learning (warm-up over), a checkpoint written, and the kill placed 3 decisions after a checkpoint
         observer.wait_for(lambda: checkpoint.exists() and any(not s.warming_up for s in stats)
                           and len(gains) % every == every - 2, 90, "learning, a checkpoint, the decision to kill at")
+        # kill between two messages: a gains message whose writer is SIGKILLed while it is being delivered can reach
+        # some readers and not others (seen in CI: the sim had the last gains, the controller not), which no DDS
+        # reliability setting can repair without a live writer. Paused, the graph is quiet: the clock stands still.
+        set_paused(observer, True)
+        observer.wait_for(lambda: time.monotonic() - clock_seen[-1] > QUIET_S, 60, "the paused simulation")
+        assert controller_gains(observer) == gains[-1][0]  # paused, every reader has the last gains
         scheduler = next(p for p in graph.launcher.procs if p.name == hi.SCHEDULER_NODE)
         kill9(scheduler.process)
         killed_at = time.monotonic()
@@ -109,6 +120,7 @@ def test_scheduler_killed_gains_stay_hopping_goes_on_and_a_restart_resumes_the_c
 
         # the outage: bounds keep coming (each decision waits gains_timeout_s), with the last gains, no fall
         seen = len(bounds)
+        set_paused(observer, False)
         wait_for(lambda: sum(not b.done for b in bounds[seen:]) >= 4 and any(b.done for b in bounds[seen:]), 60,
                  "four decisions and an episode end without a scheduler", observer.spin)
         outage = bounds[seen:]
