@@ -81,6 +81,22 @@ def test_as_a_policy_it_keeps_one_vector_for_an_episode_and_learns_its_return():
     assert retuner.episodes == 3
 
 
+def test_bound_messages_feed_the_episode_return_and_its_end_learns_it():
+    """What the node passes on from /hopper/bound: a decision at bound 0 closes nothing (its reward field is 0 by
+    the message's layout and must not count), each later message closes a bound, the done message ends it."""
+    retuner = EpisodeRetuner([(HAND_TUNED, 450.0)], candidates=RETUNE_GRID[:4])
+    played = retuner.gains
+    retuner.begin_episode(0)
+    assert not retuner.take_bound(0, 99.0, done=False)  # bound 0's decision: nothing closed, nothing counted
+    assert not retuner.take_bound(1, 50.0, done=False)
+    assert not retuner.take_bound(2, 51.5, done=False)
+    assert retuner.episodes == 0  # nothing learned mid-episode
+    assert retuner.take_bound(3, 20.0, done=True)  # the end: learned now, not at the next episode's start
+    assert retuner.episodes == 1 and retuner.observed[-1][:2] == (retuner._index[played], 121.5)
+    retuner.begin_episode(1)  # the next episode's start does not learn the same episode twice
+    assert retuner.episodes == 1
+
+
 def test_bad_input_is_refused_by_name():
     with pytest.raises(ValueError, match="prior"):
         EpisodeRetuner([])

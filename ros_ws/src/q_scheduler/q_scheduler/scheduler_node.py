@@ -30,18 +30,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
-from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.gains import Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy, RandomGainsPolicy
 from hopper_core.learning.fqi import GreedyFQIPolicy, load_schedule
-from hopper_core.learning.online import (
-    EpisodeStats,
-    LearnerDivergedError,
-    OnlineLearner,
-    learning_paths_problem,
-    move_aside,
-    q_digest,
-)
-from hopper_core.learning.qfunction import QFileError, RBFQFunction
+from hopper_core.learning.online import EpisodeStats, LearnerDivergedError, OnlineLearner, q_digest
+from hopper_core.learning.qfunction import QFileError
 from hopper_core.learning.retune import EpisodeRetuner
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
@@ -54,7 +47,7 @@ from hopper_ros.node_tools import (
     spin_with_poller,
 )
 from q_scheduler import parameters as p
-from q_scheduler.episode_retune import make_retuner, retune_config
+from q_scheduler.learner_starts import make_learner, make_retuner, retune_config
 
 
 class SchedulerNode(Node):
@@ -86,7 +79,8 @@ class SchedulerNode(Node):
         v = self.values
         if v["policy"] == "learning":
             if self.learner is None:
-                self.learner = self._make_learner()
+                self.learner = make_learner(v, self.checkpoint_path, self.get_logger().info,
+                                            self.get_logger().error)
             else:  # a running learner keeps its Q_i and counters; only the live settings change
                 live = {name: v[name] for name in p.LIVE_LEARNING}
                 self.learner.config = dataclasses.replace(self.learner.config, **live)
@@ -125,42 +119,6 @@ class SchedulerNode(Node):
     def checkpoint_path(self) -> Path | None:
         return Path(self.values["checkpoint_path"]).expanduser() if self.values["checkpoint_path"] else None
 
-    def _make_learner(self) -> OnlineLearner:
-        """Resume the checkpoint, else start from initial_q_file, else warm up (see the module docstring)."""
-        config, logger = p.learner_config(self.values), self.get_logger()
-        # checked when learning starts (at start, or when policy switches to learning): a typo fails in one line
-        if problem := learning_paths_problem(self.values["checkpoint_path"], self.values["initial_q_file"]):
-            raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
-        path = self.checkpoint_path
-        if path is not None and path.exists():
-            try:
-                learner = OnlineLearner.resume(path, config)
-            except QFileError as exc:
-                aside = move_aside(path)
-                logger.error(f"checkpoint unusable: {exc}; moved it to {aside} and starting without it")
-            else:
-                logger.info(f"resumed from checkpoint {path}: {self._describe(learner)}")
-                return learner
-        if self.values["initial_q_file"]:
-            q = RBFQFunction.load(Path(self.values["initial_q_file"]).expanduser())  # QFileError: refuse to start
-            learner = OnlineLearner(config, q)
-            logger.info(f"learning from {self.values['initial_q_file']}: {self._describe(learner)}")
-            return learner
-        logger.info(f"learning from scratch: {config.warmup_bounds} warm-up bounds with random gains around "
-                    f"{HAND_TUNED}, then {config.n_kernels} kernels ({config.kernel_norm}, sigma2 {config.sigma2}); "
-                    f"{config.algorithm}, alpha {config.alpha}, gamma {config.gamma}, rule {config.rule}")
-        import sklearn.cluster  # noqa: F401  # imported now (about 1 s), not during the fit at the end of warm-up
-
-        return OnlineLearner(config)
-
-    @staticmethod
-    def _describe(learner: OnlineLearner) -> str:
-        q, c = learner.q, learner.config
-        assert q is not None
-        return (f"{q.n_kernels} kernels ({q.kernel_norm}), {len(q.candidates)} candidate gains, Q_i digest "
-                f"{q_digest(q)}, episodes_seen {learner.episodes_seen}, updates {learner.total_updates}, "
-                f"epsilon {learner.epsilon:.4f}; {c.algorithm}, alpha {c.alpha}, gamma {c.gamma}, rule {c.rule}")
-
     # --- messages ---
     def _on_bound(self, msg: Float64MultiArray) -> None:
         try:
@@ -175,11 +133,8 @@ class SchedulerNode(Node):
             self._episode = bound.episode
             self.policy.begin_episode(bound.episode)
         self._bound_ns = bound.time_ns
-        if self.policy is self.retuner and self.retuner is not None and (bound.bound > 0 or bound.done):
-            self.retuner.add_reward(bound.reward)
-            if bound.done:  # learn from the episode now (the next begins with the choice made here)
-                self.retuner.finish_episode()
-                self._checkpoint()
+        if self.policy is self.retuner and self.retuner.take_bound(bound.bound, bound.reward, bound.done):
+            self._checkpoint()  # an episode learned (the next begins with the choice made here)
         if self.policy is self.learner and self.learner is not None:
             try:
                 self._learn(self.learner, bound)

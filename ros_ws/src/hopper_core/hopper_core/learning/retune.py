@@ -165,6 +165,14 @@ class EpisodeRetuner(GainsPolicy):
             self.observe(self.gains, self._return)
             self._return = None
 
+    def take_bound(self, bound: int, reward: float, done: bool) -> bool:
+        """What one /hopper/bound message reports: the reward of the bound it closes (a decision at bound 0 closes
+        none) and, at the episode's end, the episode to learn from. True when an episode was learned."""
+        if bound > 0 or done:
+            self.add_reward(reward)
+        if done:
+            self.finish_episode()
+        return done
 
     # --- files: the checkpoint of a running retuner, and a prior sweep as a file ---
     def save(self, path: Path) -> Path:

@@ -1,0 +1,84 @@
+"""How q_scheduler_node's learners start: the online learner (checkpoint, initial Q-file or warm-up) and the
+retuner (checkpoint, prior sweep or the hand-tuned gains alone), apart from the node's message handling."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from hopper_core.control.gains import HAND_TUNED
+from hopper_core.learning.online import OnlineLearner, learning_paths_problem, move_aside, q_digest
+from hopper_core.learning.qfunction import QFileError, RBFQFunction
+from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
+from hopper_ros import interfaces as hi
+from q_scheduler import parameters as p
+
+
+def retune_config(values: dict[str, Any], base: RetuneConfig | None = None) -> RetuneConfig:
+    """The retuner's settings from the node's parameters (the live ones over ``base``)."""
+    return replace(base or RetuneConfig(), beta=values["retune_beta"], memory=values["retune_memory"])
+
+
+def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> EpisodeRetuner:
+    """Resume the checkpoint, else start from the prior sweep file, else from the hand-tuned gains alone.
+
+    An unreadable checkpoint is moved aside (and said so); an unreadable prior file refuses to start (QFileError)."""
+    config = retune_config(values)
+    if checkpoint is not None and checkpoint.exists():
+        try:
+            retuner = EpisodeRetuner.load(checkpoint, config)
+        except QFileError as exc:
+            log_error(f"checkpoint unusable: {exc}; moved it to {move_aside(checkpoint)} and starting without it")
+        else:
+            log_info(f"retune resumed from checkpoint {checkpoint}: {retuner.episodes} episodes, "
+                     f"{len(retuner.observed)} observations; next gains {retuner.gains}")
+            return retuner
+    if values["retune_prior_file"]:
+        prior = sweep_prior(Path(values["retune_prior_file"]).expanduser())
+        source = f"the prior sweep {values['retune_prior_file']} ({len(prior)} episodes)"
+    else:
+        prior = [(HAND_TUNED, values["retune_prior_return"])]
+        source = f"the hand-tuned gains alone at {values['retune_prior_return']:g}"
+    retuner = EpisodeRetuner(prior, config)
+    log_info(f"retune from {source}: {len(retuner.candidates)} candidates, beta {config.beta:g}, memory "
+             f"{config.memory:g} episodes; first gains {retuner.gains}")
+    return retuner
+
+
+def make_learner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> OnlineLearner:
+    """Resume the checkpoint, else start from initial_q_file, else warm up (see scheduler_node's docstring).
+
+    A typo in a path is a ValueError in one line; an unreadable checkpoint is moved aside (and said so); an
+    unreadable initial_q_file refuses to start (QFileError)."""
+    config = p.learner_config(values)
+    # checked when learning starts (at start, or when policy switches to learning): a typo fails in one line
+    if problem := learning_paths_problem(values["checkpoint_path"], values["initial_q_file"]):
+        raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
+    if checkpoint is not None and checkpoint.exists():
+        try:
+            learner = OnlineLearner.resume(checkpoint, config)
+        except QFileError as exc:
+            log_error(f"checkpoint unusable: {exc}; moved it to {move_aside(checkpoint)} and starting without it")
+        else:
+            log_info(f"resumed from checkpoint {checkpoint}: {describe(learner)}")
+            return learner
+    if values["initial_q_file"]:
+        learner = OnlineLearner(config, RBFQFunction.load(Path(values["initial_q_file"]).expanduser()))
+        log_info(f"learning from {values['initial_q_file']}: {describe(learner)}")
+        return learner
+    log_info(f"learning from scratch: {config.warmup_bounds} warm-up bounds with random gains around "
+             f"{HAND_TUNED}, then {config.n_kernels} kernels ({config.kernel_norm}, sigma2 {config.sigma2}); "
+             f"{config.algorithm}, alpha {config.alpha}, gamma {config.gamma}, rule {config.rule}")
+    import sklearn.cluster  # noqa: F401  # imported now (about 1 s), not during the fit at the end of warm-up
+
+    return OnlineLearner(config)
+
+
+def describe(learner: OnlineLearner) -> str:
+    """What a running learner holds, in one line (its Q_i digest lets a test check a resume)."""
+    q, c = learner.q, learner.config
+    assert q is not None
+    return (f"{q.n_kernels} kernels ({q.kernel_norm}), {len(q.candidates)} candidate gains, Q_i digest "
+            f"{q_digest(q)}, episodes_seen {learner.episodes_seen}, updates {learner.total_updates}, "
+            f"epsilon {learner.epsilon:.4f}; {c.algorithm}, alpha {c.alpha}, gamma {c.gamma}, rule {c.rule}")
