@@ -17,7 +17,7 @@ from hopper_bringup.launcher import find_executable
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
-from hopper_core.learning.retune import EpisodeRetuner
+from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig
 from hopper_core.robot.initial_conditions import training_set
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import Scenario
@@ -243,7 +243,7 @@ def test_a_resumed_hopper_launch_learn_continues_with_the_training_starts_it_has
 
 
 def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
-    short = Scenario("short", seed=3, duration_s=2.0, command_speed=(0.2, 0.5), tilt_sd_deg=4.0)
+    short = Scenario("short", seed=3, duration_s=4.0, command_speed=(0.2, 0.5), tilt_sd_deg=4.0)  # >= 7 bounds
     path = tmp_path / "short.yaml"
     path.write_text(yaml.safe_dump(short.to_dict()))
     checkpoint = tmp_path / "retuner.npz"
@@ -252,7 +252,7 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
                                 "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
                  "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
                  "q_scheduler": {"policy": "retune", "checkpoint_path": str(checkpoint),
-                                 "retune_prior_return": 300.0}}
+                                 "retune_prior_return": 600.0, "retune_change_threshold": 5.0}}
     bounds: list[hi.BoundMessage] = []
     beliefs: list[np.ndarray] = []
     with running_graph(overrides) as (graph, observer, _):
@@ -267,7 +267,7 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
                           "the checkpoint of the last episode")
     per_episode = [{b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)} for e in range(episodes)]
     assert all(len(g) == 1 for g in per_episode)  # one gain vector for a whole episode
-    reference = EpisodeRetuner([(HAND_TUNED, 300.0)])
+    reference = EpisodeRetuner([(HAND_TUNED, 600.0)], RetuneConfig(change_threshold=5.0))
     played = []
     for e in range(episodes):
         ic, config = short.episode("train", e)
@@ -279,6 +279,9 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     reference.finish_episode()
     saved = EpisodeRetuner.load(checkpoint)
     assert saved.episodes == episodes and saved.gains == reference.gains
+    # the hop signatures from the messages (times in ns, states) are those of the episode's own records
+    assert len(saved.detector.reference) == episodes
+    np.testing.assert_array_equal(saved.detector.reference, reference.detector.reference)
     chosen = {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs}
     assert chosen == set(played) and all(np.all(np.isfinite(t[:, 3])) for t in beliefs)
     assert not any("Traceback" in line for line in graph.output)

@@ -17,7 +17,8 @@ from q_scheduler import parameters as p
 
 def retune_config(values: dict[str, Any], base: RetuneConfig | None = None) -> RetuneConfig:
     """The retuner's settings from the node's parameters (the live ones over ``base``)."""
-    return replace(base or RetuneConfig(), beta=values["retune_beta"], memory=values["retune_memory"])
+    return replace(base or RetuneConfig(), beta=values["retune_beta"], memory=values["retune_memory"],
+                   change_threshold=values["retune_change_threshold"], forget=values["retune_forget"])
 
 
 def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> EpisodeRetuner:
@@ -41,8 +42,11 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
         prior = [(HAND_TUNED, values["retune_prior_return"])]
         source = f"the hand-tuned gains alone at {values['retune_prior_return']:g}"
     retuner = EpisodeRetuner(prior, config)
+    sensing = (f"a change of the robot flagged at {config.change_threshold:g} standard errors of its hops, "
+               f"then what was before counts {config.forget:g} times noisier" if config.change_threshold
+               else "no change detection")
     log_info(f"retune from {source}: {len(retuner.candidates)} candidates, beta {config.beta:g}, memory "
-             f"{config.memory:g} episodes; first gains {retuner.gains}")
+             f"{config.memory:g} episodes, {sensing}; first gains {retuner.gains}")
     return retuner
 
 

@@ -57,6 +57,11 @@ PARAMS = [
     ParamSpec("retune_beta", R.beta, "retune: width of the upper bound, posterior standard deviations", 0.0, 10.0),
     ParamSpec("retune_memory", R.memory, "retune: episodes after which an observation's noise variance has "
               "doubled (how fast it forgets the robot as it was)", 1e-3, 1e9),
+    ParamSpec("retune_change_threshold", R.change_threshold, "retune: standard errors of the hop signature "
+              "(hop period, attitude and hip angles at liftoff) that flag a change of the robot; 0 = never",
+              0.0, 1e3),
+    ParamSpec("retune_forget", R.forget, "retune: how many times noisier what was observed before a flagged "
+              "change counts", 1.0, 1e6),
     ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz); retune: the retuner's "
               "observations (.npz, written after every episode); resumed at start if it "
               "exists; empty = no checkpoints", read_only=True),
@@ -74,7 +79,7 @@ POLICY_PARAMS: dict[Policy, frozenset[str]] = {
     "random": frozenset({"policy", "seed"}),
     "learning": frozenset({"policy", *LIVE_LEARNING}),
     "schedule": frozenset({"policy", "schedule_file"}),
-    "retune": frozenset({"policy", "retune_beta", "retune_memory"}),
+    "retune": frozenset({"policy", "retune_beta", "retune_memory", "retune_change_threshold", "retune_forget"}),
 }
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""

@@ -96,7 +96,7 @@ class SchedulerNode(Node):
         elif v["policy"] == "retune":
             if self.retuner is None:
                 self.retuner = make_retuner(v, self.checkpoint_path, self.get_logger().info, self.get_logger().error)
-            self.retuner.config = retune_config(v, self.retuner.config)
+            self.retuner.reconfigure(retune_config(v, self.retuner.config))
             self.policy = self.retuner
         elif v["policy"] == "schedule":
             if not v["schedule_file"]:
@@ -133,8 +133,13 @@ class SchedulerNode(Node):
             self._episode = bound.episode
             self.policy.begin_episode(bound.episode)
         self._bound_ns = bound.time_ns
-        if self.policy is self.retuner and self.retuner.take_bound(bound.bound, bound.reward, bound.done):
-            self._checkpoint()  # an episode learned (the next begins with the choice made here)
+        if self.policy is self.retuner:
+            flagged = len(self.retuner.changes)
+            if self.retuner.take_bound(bound.bound, bound.reward, bound.done, bound.time_ns, bound.state):
+                if len(self.retuner.changes) > flagged:
+                    self.get_logger().info(f"the robot hops differently since the retuner's episode "
+                                           f"{self.retuner.changes[-1]}: retuning (next gains {self.retuner.gains})")
+                self._checkpoint()  # an episode learned (the next begins with the choice made here)
         if self.policy is self.learner and self.learner is not None:
             try:
                 self._learn(self.learner, bound)

@@ -9,6 +9,11 @@ the candidates' gains (scaled to [0, 1] over the safe ranges, a Matern-5/2 kerne
 so what the robot did long ago counts less and the model follows a robot that changes (a time-varying GP bandit
 in its simplest form). Every episode plays the candidate of highest upper bound ``mean + beta * sd``.
 
+A wear that costs the gains in use little shows in their returns only after hundreds of episodes, but at once in
+how the robot hops (:mod:`hopper_core.learning.change`): when the hop signatures flag a change, every observation
+made before it counts as ``forget`` times noisier, so the retuner looks again at once instead of waiting for the
+old observations to age.
+
 It starts from prior observations (a pre-wear sweep: each candidate on a few episodes of the healthy robot, aged
 ``memory`` episodes), so before any wear it plays the best of them and explores little; when the gains in use
 start earning less, their mean drops below that of others that were close, and it tries those. Returns are
@@ -27,10 +32,11 @@ import numpy as np
 
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, GainsPolicy
+from hopper_core.learning.change import ChangeConfig, ChangeDetector, Hop, hop_signature
 from hopper_core.learning.fqi import unit_gains
 from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
 
-RETUNE_VERSION = 1
+RETUNE_VERSION = 2  # 2: the change detector's state and the changes flagged
 
 RETUNE_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.08, 0.14), (5.0, 10.0, 15.0, 30.0, 45.0),
                                                           (0.05, 0.1, 0.3, 0.7)))
@@ -50,14 +56,25 @@ class RetuneConfig:
     level_sd: float = 0.0  # prior sd of the return level of every candidate at once (learned from the episodes)
     prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
+    forget: float = 1.0  # noise-variance factor of what was observed before a flagged change (1 = no change)
+    change_threshold: float = 0.0  # standard errors of the hop signature that flag a change; 0 = never
+    change_window: int = 3  # episodes whose signatures are compared with the reference
+    change_reference: int = 20  # episodes that set the reference after a change (or the start)
 
     def __post_init__(self) -> None:
+        self.change_config  # noqa: B018  # ValueError if its settings are bad
+        if not self.forget >= 1:
+            raise ValueError(f"RetuneConfig.forget must be >= 1, got {self.forget!r}")
         for name in ("memory", "length_scale", "amplitude", "noise", "scale"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RetuneConfig.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("beta", "level_sd", "prior_offset_sd"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"RetuneConfig.{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def change_config(self) -> ChangeConfig:
+        return ChangeConfig(self.change_threshold, self.change_window, self.change_reference)
 
 
 def matern52(a: np.ndarray, b: np.ndarray, length_scale: float) -> np.ndarray:
@@ -100,10 +117,18 @@ class EpisodeRetuner(GainsPolicy):
         self.centre = float(np.mean([r for _, r in prior]))
         self.observed: list[tuple[int, float, float]] = [(self._index[g], r, -config.memory) for g, r in prior]
         self.episodes = 0  # episodes played (the age of the prior is counted from the first)
+        self.detector = ChangeDetector(config.change_config)
+        self.changes: list[int] = []  # the first episode of each change of the robot flagged
         self.last_values: np.ndarray | None = None
         self.last_index = -1
         self.current = self._choose()
         self._return: float | None = None
+        self._hops: list[Hop] = []  # the complete bounds of the episode being played
+        self._decision: tuple[int, int, np.ndarray] | None = None  # the node's last decision: bound, ns, state
+
+    def reconfigure(self, config: RetuneConfig) -> None:
+        """New settings for a running retuner: its observations and its detector's reference are kept."""
+        self.config, self.detector.config = config, config.change_config
 
     # --- the model ---
     def posterior(self) -> tuple[np.ndarray, np.ndarray]:
@@ -111,11 +136,17 @@ class EpisodeRetuner(GainsPolicy):
         c = self.config
         idx = np.array([i for i, _, _ in self.observed])
         y = (np.array([r for _, r, _ in self.observed]) - self.centre) / c.scale
-        age = self.episodes - np.array([t for _, _, t in self.observed])
-        from_prior = np.array([t < 0 for _, _, t in self.observed], dtype=float)
-        mean, sd = gp_posterior(self._unit[idx], y, c.noise**2 * (1.0 + age / c.memory), self._unit, c.length_scale,
+        times = np.array([t for _, _, t in self.observed])
+        from_prior = (times < 0).astype(float)
+        mean, sd = gp_posterior(self._unit[idx], y, self.noise_variances(times), self._unit, c.length_scale,
                                 c.amplitude, c.level_sd, c.prior_offset_sd, from_prior)
         return self.centre + c.scale * mean, c.scale * sd
+
+    def noise_variances(self, times: np.ndarray) -> np.ndarray:
+        """Of observations made at these episodes: aged, and ``forget`` times more for each change after them."""
+        c = self.config
+        changes_after = np.sum(times[:, None] < np.array(self.changes, dtype=float)[None, :], axis=1)
+        return c.noise**2 * (1.0 + (self.episodes - times) / c.memory) * c.forget**changes_after
 
     def upper_bounds(self) -> np.ndarray:
         mean, sd = self.posterior()
@@ -146,13 +177,15 @@ class EpisodeRetuner(GainsPolicy):
     # --- GainsPolicy: one vector for a whole episode, its return summed from the bounds ---
     def begin_episode(self, episode: int) -> None:
         self.finish_episode()
-        self._return = 0.0
+        self._return, self._hops, self._decision = 0.0, [], None
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return self.gains
 
     def end_bound(self, record: BoundRecord) -> None:
         self.add_reward(record.reward)
+        if record.complete:
+            self._hops.append(Hop.of(record.index, record.duration, record.state))
 
     def add_reward(self, reward: float) -> None:
         """What a bound of this episode earned (the node calls this for each /hopper/bound message)."""
@@ -160,18 +193,31 @@ class EpisodeRetuner(GainsPolicy):
             self._return += reward
 
     def finish_episode(self) -> None:
-        """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end)."""
+        """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end):
+        its return, and whether the robot has changed (then the next choice is made again)."""
         if self._return is not None:
+            episode = self.episodes
             self.observe(self.gains, self._return)
             self._return = None
+            first = self.detector.update(episode, hop_signature(self._hops))
+            if first is not None:
+                self.changes.append(first)
+                self.current = self._choose()
 
-    def take_bound(self, bound: int, reward: float, done: bool) -> bool:
+    def take_bound(self, bound: int, reward: float, done: bool, time_ns: int | None = None,
+                   state: np.ndarray | None = None) -> bool:
         """What one /hopper/bound message reports: the reward of the bound it closes (a decision at bound 0 closes
-        none) and, at the episode's end, the episode to learn from. True when an episode was learned."""
+        none), at a decision its time and state (the closed bound's hop is the time since the last decision and
+        that decision's state) and, at the episode's end, the episode to learn from. True when one was learned."""
         if bound > 0 or done:
             self.add_reward(reward)
         if done:
             self.finish_episode()
+        elif time_ns is not None and state is not None:
+            last = self._decision
+            if last is not None and last[0] == bound - 1:
+                self._hops.append(Hop.of(bound - 1, (time_ns - last[1]) * 1e-9, last[2]))
+            self._decision = (bound, time_ns, np.asarray(state, float))
         return done
 
     # --- files: the checkpoint of a running retuner, and a prior sweep as a file ---
@@ -185,7 +231,8 @@ class EpisodeRetuner(GainsPolicy):
             "version": np.array(RETUNE_VERSION), "candidates": np.array([g.as_array() for g in self.candidates]),
             "gains": gains, "returns": returns, "times": np.array([t for _, _, t in self.observed]),
             "episodes": np.array(self.episodes), "centre": np.array(self.centre),
-            "config": np.array(json.dumps(asdict(self.config)))})
+            "config": np.array(json.dumps(asdict(self.config))), "changes": np.array(self.changes, dtype=int),
+            **{f"detector_{k}": v for k, v in self.detector.arrays().items()}})
 
     @classmethod
     def load(cls, path: Path, config: RetuneConfig | None = None) -> EpisodeRetuner:
@@ -193,7 +240,8 @@ class EpisodeRetuner(GainsPolicy):
         naming what is wrong with the file."""
         path = Path(path)
         data = read_npz(path, "retuner")
-        missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config"} - set(data)
+        missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
+                   "detector_reference", "detector_recent_episodes", "detector_recent"} - set(data)
         if missing:
             raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
         if data["version"].shape != () or int(data["version"]) != RETUNE_VERSION:
@@ -201,7 +249,8 @@ class EpisodeRetuner(GainsPolicy):
         n = len(data["returns"])
         if data["gains"].shape != (n, 3) or data["times"].shape != (n,) or data["candidates"].ndim != 2 or n == 0:
             raise QFileError(f"{path}: inconsistent arrays (gains {data['gains'].shape}, returns {(n,)})")
-        if not all(np.all(np.isfinite(data[k])) for k in ("candidates", "gains", "returns", "times", "centre")):
+        if not all(np.all(np.isfinite(data[k])) for k in ("candidates", "gains", "returns", "times", "centre",
+                                                          "detector_reference", "detector_recent")):
             raise QFileError(f"{path}: non-finite values")
         try:
             saved = RetuneConfig(**json.loads(str(data["config"])))
@@ -213,6 +262,12 @@ class EpisodeRetuner(GainsPolicy):
         retuner.observed = [(retuner._index[g], r, float(t)) for (g, r), t in zip(observed, data["times"],
                                                                                    strict=True)]
         retuner.centre, retuner.episodes = float(data["centre"]), int(data["episodes"])
+        retuner.changes = [int(e) for e in data["changes"]]
+        try:
+            retuner.detector.restore(data["detector_reference"], data["detector_recent_episodes"],
+                                     data["detector_recent"])
+        except ValueError as exc:
+            raise QFileError(f"{path}: the change detector's arrays: {exc}") from None
         retuner.current = retuner._choose()
         return retuner
 
