@@ -22,7 +22,7 @@ def test_a_signature_is_the_mean_of_the_steady_hops_and_an_early_fall_has_none()
 
 
 def flags(detector: ChangeDetector, signatures: np.ndarray, first: int = 0) -> list[int]:
-    return [f for e, s in enumerate(signatures, first) if (f := detector.update(e, s)) is not None]
+    return [f for e, s in enumerate(signatures, first) if (f := detector.update(e, 0, s)) is not None]
 
 
 def test_steady_hopping_raises_no_alarm_and_a_shift_is_flagged_at_once_from_its_first_episode():
@@ -32,7 +32,7 @@ def test_steady_hopping_raises_no_alarm_and_a_shift_is_flagged_at_once_from_its_
     worn = WORN + rng.normal(size=(40, 5)) * SPREAD
     detector = ChangeDetector(ChangeConfig(threshold=5.0))
     assert flags(detector, np.vstack([steady[:100], worn])) == [100]  # flagged at 102 as starting at 100
-    assert len(detector.reference) == 20  # the worn robot is the new normal: no second alarm
+    assert len(detector.reference[0]) == 20  # the worn robot is the new normal: no second alarm
 
 
 def test_episodes_without_a_signature_are_skipped_and_a_zero_threshold_never_flags():
@@ -44,6 +44,17 @@ def test_episodes_without_a_signature_are_skipped_and_a_zero_threshold_never_fla
         ChangeConfig(threshold=5.0, window=0)
     with pytest.raises(ValueError, match="forget must be >= 1"):
         RetuneConfig(forget=0.5)
+
+
+def test_each_gain_vector_has_its_own_reference_so_switching_gains_is_no_alarm():
+    rng = np.random.default_rng(6)
+    detector = ChangeDetector(ChangeConfig(threshold=5.0))
+    lean = np.array([0.0, 0.01, 0.0, 0.03, 0.0])  # other gains hop otherwise on the same robot
+    for e in range(40):
+        assert detector.update(e, e % 2, HEALTHY + (e % 2) * lean + rng.normal(size=5) * SPREAD) is None
+    assert detector.update(40, 0, WORN) is None and detector.update(41, 0, WORN) is None
+    assert detector.update(42, 0, WORN) == 40  # the same gains hop differently: a change
+    assert set(detector.reference) == {0}  # every other reference is stale
 
 
 def landscape(gains: Gains, worn: bool) -> float:
@@ -73,7 +84,7 @@ def retune_after_wear(config: RetuneConfig, seed: int) -> list[Gains]:
 
 def test_a_flagged_change_makes_the_retuner_leave_the_old_best_within_a_few_episodes():
     sensing = RetuneConfig(change_threshold=5.0, forget=10.0)
-    blind = RetuneConfig()
+    blind = RetuneConfig(change_threshold=0.0)
     for seed in range(3):
         sensed, unsensed = retune_after_wear(sensing, seed), retune_after_wear(blind, seed)
         assert sensed[:50] == unsensed[:50]  # no alarm before the wear: the same choices

@@ -29,3 +29,17 @@ def test_a_bad_profile_is_refused_by_name(capsys):
         main(["--profiles", "rusty", "--quick"])
     assert exc.value.code == 2
     assert "unknown profile 'rusty'" in capsys.readouterr().err
+
+
+def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_same_numbers(tmp_path):
+    config, cache = AdaptConfig.quick(), tmp_path / "cache"
+    first = run(config, tmp_path / "a", workers=2, cache=cache)
+    kinds = sorted(p.name.split("-")[1] for p in cache.glob("adapt-*.json"))
+    assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
+    unchanged = next(cache.glob("adapt-unchanged-*.json"))
+    unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses
+    second = run(config, tmp_path / "b", workers=2, cache=cache)
+    runs = json.loads((tmp_path / "b" / "runs.json").read_text())
+    assert runs[0]["unchanged"] == [450.0] * 8
+    assert runs[0]["gp_ucb"] == json.loads((tmp_path / "a" / "runs.json").read_text())[0]["gp_ucb"]
+    assert second["profiles"]["weak_hip"]["retune_gains"] == first["profiles"]["weak_hip"]["retune_gains"]

@@ -280,8 +280,8 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     saved = EpisodeRetuner.load(checkpoint)
     assert saved.episodes == episodes and saved.gains == reference.gains
     # the hop signatures from the messages (times in ns, states) are those of the episode's own records
-    assert len(saved.detector.reference) == episodes
-    np.testing.assert_array_equal(saved.detector.reference, reference.detector.reference)
+    assert len(saved.detector.arrays()["reference"]) == episodes
+    np.testing.assert_array_equal(saved.detector.arrays()["reference"], reference.detector.arrays()["reference"])
     chosen = {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs}
     assert chosen == set(played) and all(np.all(np.isfinite(t[:, 3])) for t in beliefs)
     assert not any("Traceback" in line for line in graph.output)

@@ -14,15 +14,20 @@ Measured (paired, same starts): online minus unchanged after the wear; online mi
 price of exploring); and the fraction of the retune's gain the online learner earns in the block of episodes
 that ends ``horizon`` episodes after the wear: (online - unchanged) / (retune - unchanged) on those episodes.
 Means over seeds and episodes with 95% bootstrap intervals.
+
+Everything but the online learner's runs (the prior sweeps, the retune's choice, the fixed gains' runs) is kept in
+the cache, keyed by its settings and the simulation's code, so a change of the learner reruns only its episodes.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import multiprocessing
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +43,7 @@ from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
 from hopper_core.robot.wear import DEFAULT_WEAR, WearProfile
 from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 from hopper_experiments.stats import bootstrap_ci
 from hopper_experiments.wear import wear_starts
 
@@ -64,6 +70,23 @@ class AdaptConfig:
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
                    prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
+
+
+def cached(cache: Path | None, kind: str, key: dict[str, Any], make: Callable[[], Any]) -> Any:
+    """``make()`` (JSON-able), from ``cache`` when the same settings and simulation code made it before."""
+    if cache is None:
+        return make()
+    code = source_digest((*SIMULATION_MODULES, "hopper_core.robot.wear", "hopper_experiments.wear"))
+    digest = hashlib.sha256(json.dumps({**key, "code": code}, sort_keys=True, default=str).encode()).hexdigest()
+    path = cache / f"adapt-{kind}-{digest[:16]}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    value = make()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(value))
+    tmp.replace(path)
+    return value
 
 
 def returns_of(policy: GainsPolicy, starts: list, healthy_until: int, profile: WearProfile) -> list[float]:
@@ -97,31 +120,44 @@ def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
     return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
 
 
-def _run_job(args: tuple[AdaptConfig, str, int, Gains]) -> dict[str, Any]:
-    config, name, seed, retune = args
+def _run_job(args: tuple[AdaptConfig, str, int, Gains, Path | None]) -> dict[str, Any]:
+    config, name, seed, retune, cache = args
     profile = PROFILES[name]
     starts = wear_starts(seed, config.episodes_before + config.episodes_after)
-    sweep_data = prior_sweep(config, seed)
+    candidates = [g.as_dict() for g in config.candidates]
+    sweep_data = cached(cache, "prior", {"seed": seed, "prior_episodes": config.prior_episodes,
+                                         "candidates": candidates}, lambda: prior_sweep(config, seed))
     prior = [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
              for r in row]
     learner = EpisodeRetuner(prior, config.retuner, config.candidates)
     online = returns_of(learner, starts, config.episodes_before, profile)
     played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
     after = starts[config.episodes_before:]
-    return {"profile": name, "seed": seed, "gp_ucb": online,
-            "unchanged": returns_of(FixedGainsPolicy(HAND_TUNED), starts, config.episodes_before, profile),
-            "retune": returns_of(FixedGainsPolicy(retune), after, 0, profile), "gp_ucb_gains": played}
+    worn = {"seed": seed, "wear": profile.changes(), "before": config.episodes_before}
+    return {"profile": name, "seed": seed, "gp_ucb": online, "gp_ucb_changes": learner.changes,
+            "unchanged": cached(cache, "unchanged", {**worn, "after": config.episodes_after}, lambda: returns_of(
+                FixedGainsPolicy(HAND_TUNED), starts, config.episodes_before, profile)),
+            "retune": cached(cache, "retune", {**worn, "after": config.episodes_after, "gains": retune.as_dict()},
+                             lambda: returns_of(FixedGainsPolicy(retune), after, 0, profile)),
+            "gp_ucb_gains": played}
 
 
-def choose_retune(config: AdaptConfig, name: str, workers: int) -> tuple[Gains, list[float]]:
+def choose_retune(config: AdaptConfig, name: str, workers: int, cache: Path | None = None
+                  ) -> tuple[Gains, list[float]]:
     """The best candidate on ``retune_episodes`` worn starts (split over the workers), and every candidate's mean."""
-    starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
-    parts = [config.candidates[i::workers] for i in range(workers)]
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        results = list(pool.map(_sweep_job, [(p, starts, PROFILES[name]) for p in parts if p]))
-    means = {g: float(row.mean()) for p, r in zip(parts, results, strict=False) for g, row in zip(p, r, strict=True)}
-    best = max(config.candidates, key=lambda g: means[g])
-    return best, [means[g] for g in config.candidates]
+    def sweep_all() -> list[float]:
+        starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
+        parts = [config.candidates[i::workers] for i in range(workers)]
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            results = list(pool.map(_sweep_job, [(p, starts, PROFILES[name]) for p in parts if p]))
+        means = {g: float(row.mean()) for p, r in zip(parts, results, strict=False)
+                 for g, row in zip(p, r, strict=True)}
+        return [means[g] for g in config.candidates]
+
+    means = cached(cache, "choice", {"wear": PROFILES[name].changes(), "episodes": config.retune_episodes,
+                                     "candidates": [g.as_dict() for g in config.candidates]}, sweep_all)
+    best = config.candidates[int(np.argmax(means))]  # the first of equal means, as max() over the candidates
+    return best, means
 
 
 def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune: Gains) -> dict[str, Any]:
@@ -151,14 +187,14 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
             "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks}
 
 
-def run(config: AdaptConfig, out_dir: Path, workers: int = 0) -> dict[str, Any]:
+def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
     start = time.perf_counter()
     workers = workers or multiprocessing.cpu_count()
     retunes = {}
     for name in config.profiles:
-        retunes[name] = choose_retune(config, name, workers)
+        retunes[name] = choose_retune(config, name, workers, cache)
         print(f"{name}: retune {retunes[name][0]}", file=sys.stderr, flush=True)
-    jobs = [(config, name, seed, retunes[name][0]) for name in config.profiles for seed in config.seeds]
+    jobs = [(config, name, seed, retunes[name][0], cache) for name in config.profiles for seed in config.seeds]
     context = multiprocessing.get_context("fork")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
         runs = list(pool.map(_run_job, jobs))
@@ -176,7 +212,10 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")
-    (out_dir / "prior_sweep.json").write_text(json.dumps(prior_sweep(config, config.seeds[0])) + "\n")
+    first = config.seeds[0]
+    (out_dir / "prior_sweep.json").write_text(json.dumps(cached(cache, "prior", {
+        "seed": first, "prior_episodes": config.prior_episodes, "candidates": [g.as_dict() for g in config.candidates]},
+        lambda: prior_sweep(config, first))) + "\n")
     (out_dir / "retune_sweep.json").write_text(json.dumps(
         {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
          for name, (_, means) in retunes.items()}) + "\n")
@@ -190,6 +229,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, help="seeds (default 5)")
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
     parser.add_argument("--workers", type=int, default=0)
+    parser.add_argument("--cache", type=Path, default=Path("results/cache"),
+                        help="cache of the prior sweeps, the retune's choice and the fixed gains' runs")
+    parser.add_argument("--no-cache", action="store_true", help="simulate everything again")
     args = parser.parse_args(argv)
     config = AdaptConfig.quick() if args.quick else AdaptConfig()
     if args.profiles:
@@ -201,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")
         config = replace(config, seeds=tuple(range(args.seeds)))
-    run(config, args.out, args.workers)
+    run(config, args.out, args.workers, None if args.no_cache else args.cache)
     return 0
 
 

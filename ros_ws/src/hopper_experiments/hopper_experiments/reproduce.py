@@ -90,11 +90,11 @@ class ReproduceConfig:
 
     def data_key(self, seed: int) -> str:
         return _digest({"seed": seed, "n_episodes": self.n_episodes, "noise": self.data_noise,
-                        "code": _source_digest(SIMULATION_MODULES)})
+                        "code": source_digest(SIMULATION_MODULES)})
 
     def seed_key(self, seed: int) -> str:
         return _digest({"config": asdict(self), "seed": seed, "data": self.data_key(seed),
-                        "code": _source_digest(SIMULATION_MODULES + LEARNING_MODULES)})
+                        "code": source_digest(SIMULATION_MODULES + LEARNING_MODULES)})
 
 
 SIMULATION_MODULES = tuple(f"hopper_core.robot.{m}" for m in ("params", "model", "sim", "phase", "initial_conditions",
@@ -106,7 +106,7 @@ LEARNING_MODULES = ("hopper_core.learning.qfunction", "hopper_core.learning.batc
 """The code a cached result depends on: a change of any of these files makes the cache miss."""
 
 
-def _source_digest(modules: tuple[str, ...]) -> str:
+def source_digest(modules: tuple[str, ...]) -> str:
     import importlib
 
     h = hashlib.sha256()

@@ -71,3 +71,5 @@ q_scheduler:
     retune_prior_return: 450.0
     retune_beta: 0.5          # width of the upper bound, posterior sds
     retune_memory: 50.0       # episodes after which an observation's noise variance has doubled
+    retune_change_threshold: 5.0  # hop-signature shift (standard errors) that flags a change of the robot; 0 = never
+    retune_forget: 10.0       # then what was observed before counts this many times noisier

@@ -53,46 +53,61 @@ class ChangeConfig:
 
 
 class ChangeDetector:
-    """Flags the episode at which the hop signatures left their reference; then collects a new reference."""
+    """Flags the episode at which the hop signatures of the same gains left their reference.
+
+    A signature depends on the gains as much as on the robot (a softer attitude servo leans more), so each gain
+    vector has its own reference and a change is the same gains hopping differently; a retuner's own switches
+    raise no alarm. After an alarm every reference is stale: the window's tail starts the new one."""
 
     SD_FLOOR = 1e-6  # of a feature's spread in the reference, so a feature that never moved does not divide by 0
 
     def __init__(self, config: ChangeConfig = ChangeConfig()) -> None:
         self.config = config
-        self.reference: list[np.ndarray] = []
-        self.recent: list[tuple[int, np.ndarray]] = []  # (episode, signature)
+        self.reference: dict[int, list[np.ndarray]] = {}  # per gain vector (its index among the candidates)
+        self.recent: dict[int, list[tuple[int, np.ndarray]]] = {}  # per gain vector: (episode, signature)
 
-    def z_scores(self, signatures: list[np.ndarray]) -> np.ndarray:
-        """The mean of these signatures against the reference, per feature, in standard errors of that mean."""
-        ref = np.array(self.reference)
+    def z_scores(self, gains: int, signatures: list[np.ndarray]) -> np.ndarray:
+        """The mean of these signatures against the gains' reference, per feature, in standard errors of it."""
+        ref = np.array(self.reference[gains])
         spread = np.maximum(ref.std(axis=0, ddof=1), self.SD_FLOOR) / np.sqrt(len(signatures))
         return (np.mean(signatures, axis=0) - ref.mean(axis=0)) / spread
 
-    def update(self, episode: int, signature: np.ndarray | None) -> int | None:
-        """One episode's signature (None: nothing to go by). When the window's mean leaves the reference, returns
-        the first episode of the changed robot: the start of the window's most deviant tail (the window's first
-        episodes may still be of the old robot), whose signatures start the new reference. Else None."""
+    def update(self, episode: int, gains: int, signature: np.ndarray | None) -> int | None:
+        """One episode's signature with these gains (None: nothing to go by). When the mean of the gains' last
+        ``window`` signatures leaves their reference, returns the first episode of the changed robot: the start of
+        the window's most deviant tail (its first episodes may still be of the old robot). Else None."""
         c = self.config
         if signature is None or c.threshold == 0:
             return None
-        if len(self.reference) < c.reference:
-            self.reference.append(np.asarray(signature, float))
+        reference = self.reference.setdefault(gains, [])
+        if len(reference) < c.reference:
+            reference.append(np.asarray(signature, float))
             return None
-        self.recent = [*self.recent, (episode, np.asarray(signature, float))][-c.window:]
-        signatures = [s for _, s in self.recent]
-        if len(self.recent) < c.window or np.max(np.abs(self.z_scores(signatures))) <= c.threshold:
+        recent = self.recent[gains] = [*self.recent.get(gains, []), (episode, np.asarray(signature, float))][
+            -c.window:]
+        signatures = [sig for _, sig in recent]
+        if len(recent) < c.window or np.max(np.abs(self.z_scores(gains, signatures))) <= c.threshold:
             return None
-        tail = max(range(len(signatures)), key=lambda i: np.max(np.abs(self.z_scores(signatures[i:]))))
-        first = self.recent[tail][0]
-        self.reference, self.recent = signatures[tail:], []
-        return first
+        tail = max(range(len(signatures)), key=lambda i: np.max(np.abs(self.z_scores(gains, signatures[i:]))))
+        self.reference, self.recent = {gains: signatures[tail:]}, {}
+        return recent[tail][0]
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Its state for a checkpoint."""
-        return {"reference": np.array(self.reference).reshape(-1, len(SIGNATURE_NAMES)),
-                "recent_episodes": np.array([e for e, _ in self.recent], dtype=int),
-                "recent": np.array([s for _, s in self.recent]).reshape(-1, len(SIGNATURE_NAMES))}
+        """Its state for a checkpoint: rows of (gains, signature) and (gains, episode, signature)."""
+        width = len(SIGNATURE_NAMES)
+        return {"reference": np.array([[g, *sig] for g, rows in self.reference.items() for sig in rows]
+                                      ).reshape(-1, 1 + width),
+                "recent": np.array([[g, e, *sig] for g, rows in self.recent.items() for e, sig in rows]
+                                   ).reshape(-1, 2 + width)}
 
-    def restore(self, reference: np.ndarray, recent_episodes: np.ndarray, recent: np.ndarray) -> None:
-        self.reference = [np.array(r) for r in reference]
-        self.recent = [(int(e), np.array(s)) for e, s in zip(recent_episodes, recent, strict=True)]
+    def restore(self, reference: np.ndarray, recent: np.ndarray) -> None:
+        """The state :meth:`arrays` gave (ValueError if the arrays are not of that shape)."""
+        width = len(SIGNATURE_NAMES)
+        if reference.ndim != 2 or reference.shape[1] != 1 + width or recent.ndim != 2 or recent.shape[1] != 2 + width:
+            raise ValueError(f"shapes {reference.shape} and {recent.shape}, expected (n, {1 + width}) and "
+                             f"(n, {2 + width})")
+        self.reference, self.recent = {}, {}
+        for row in reference:
+            self.reference.setdefault(int(row[0]), []).append(np.array(row[1:]))
+        for row in recent:
+            self.recent.setdefault(int(row[0]), []).append((int(row[1]), np.array(row[2:])))

@@ -56,8 +56,9 @@ class RetuneConfig:
     level_sd: float = 0.0  # prior sd of the return level of every candidate at once (learned from the episodes)
     prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
-    forget: float = 1.0  # noise-variance factor of what was observed before a flagged change (1 = no change)
-    change_threshold: float = 0.0  # standard errors of the hop signature that flag a change; 0 = never
+    # on by measurement (docs/learning.md): default wear +14.1 -> +20.6 over the unchanged gains, no false alarm
+    forget: float = 10.0  # noise-variance factor of what was observed before a flagged change (1 = keep it)
+    change_threshold: float = 5.0  # standard errors of the hop signature that flag a change; 0 = never
     change_window: int = 3  # episodes whose signatures are compared with the reference
     change_reference: int = 20  # episodes that set the reference after a change (or the start)
 
@@ -196,10 +197,10 @@ class EpisodeRetuner(GainsPolicy):
         """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end):
         its return, and whether the robot has changed (then the next choice is made again)."""
         if self._return is not None:
-            episode = self.episodes
+            episode, played = self.episodes, self.current
             self.observe(self.gains, self._return)
             self._return = None
-            first = self.detector.update(episode, hop_signature(self._hops))
+            first = self.detector.update(episode, played, hop_signature(self._hops))
             if first is not None:
                 self.changes.append(first)
                 self.current = self._choose()
@@ -241,7 +242,7 @@ class EpisodeRetuner(GainsPolicy):
         path = Path(path)
         data = read_npz(path, "retuner")
         missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
-                   "detector_reference", "detector_recent_episodes", "detector_recent"} - set(data)
+                   "detector_reference", "detector_recent"} - set(data)
         if missing:
             raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
         if data["version"].shape != () or int(data["version"]) != RETUNE_VERSION:
@@ -264,8 +265,7 @@ class EpisodeRetuner(GainsPolicy):
         retuner.centre, retuner.episodes = float(data["centre"]), int(data["episodes"])
         retuner.changes = [int(e) for e in data["changes"]]
         try:
-            retuner.detector.restore(data["detector_reference"], data["detector_recent_episodes"],
-                                     data["detector_recent"])
+            retuner.detector.restore(data["detector_reference"], data["detector_recent"])
         except ValueError as exc:
             raise QFileError(f"{path}: the change detector's arrays: {exc}") from None
         retuner.current = retuner._choose()
