@@ -270,6 +270,10 @@ def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transi
                      observer.spin)
             wait_for(lambda: any(b.done for b in bounds[before:]) and diagnostics, 30,
                      "the new episode 0 to end (bound and diagnostics)", observer.spin)
+        except AssertionError as exc:  # seen once in CI-like runs: say what the new simulation and the graph did
+            raise AssertionError(f"{exc}; {len(bounds) - before} bounds and {len(stats)} stats since the restart; "
+                                 f"the restarted simulation said: {restarted.lines[-12:]}; the graph said: "
+                                 f"{list(graph.output)[-12:]}") from None
         finally:
             code = restarted.stop()
         assert code == 0

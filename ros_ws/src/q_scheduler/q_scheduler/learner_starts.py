@@ -3,9 +3,10 @@ retuner (checkpoint, prior sweep or the hand-tuned gains alone), apart from the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from hopper_core.control.gains import HAND_TUNED
 from hopper_core.learning.online import OnlineLearner, learning_paths_problem, move_aside, q_digest
@@ -14,6 +15,8 @@ from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prio
 from hopper_ros import interfaces as hi
 from q_scheduler import parameters as p
 
+T = TypeVar("T")
+
 
 def retune_config(values: dict[str, Any], base: RetuneConfig | None = None) -> RetuneConfig:
     """The retuner's settings from the node's parameters (the live ones over ``base``)."""
@@ -21,20 +24,27 @@ def retune_config(values: dict[str, Any], base: RetuneConfig | None = None) -> R
                    change_threshold=values["retune_change_threshold"], forget=values["retune_forget"])
 
 
+def resume(checkpoint: Path | None, load: Callable[[Path], T], log_error) -> T | None:
+    """What ``checkpoint`` holds, if there is one and it reads; an unreadable one is moved aside, and said so, so the
+    next checkpoint can be written to the same path without destroying it."""
+    if checkpoint is None or not checkpoint.exists():
+        return None
+    try:
+        return load(checkpoint)
+    except QFileError as exc:
+        log_error(f"checkpoint unusable: {exc}; moved it to {move_aside(checkpoint)} and starting without it")
+        return None
+
+
 def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> EpisodeRetuner:
     """Resume the checkpoint, else start from the prior sweep file, else from the hand-tuned gains alone.
 
     An unreadable checkpoint is moved aside (and said so); an unreadable prior file refuses to start (QFileError)."""
     config = retune_config(values)
-    if checkpoint is not None and checkpoint.exists():
-        try:
-            retuner = EpisodeRetuner.load(checkpoint, config)
-        except QFileError as exc:
-            log_error(f"checkpoint unusable: {exc}; moved it to {move_aside(checkpoint)} and starting without it")
-        else:
-            log_info(f"retune resumed from checkpoint {checkpoint}: {retuner.episodes} episodes, "
-                     f"{len(retuner.observed)} observations; next gains {retuner.gains}")
-            return retuner
+    if (retuner := resume(checkpoint, lambda path: EpisodeRetuner.load(path, config), log_error)) is not None:
+        log_info(f"retune resumed from checkpoint {checkpoint}: {retuner.episodes} episodes, "
+                 f"{len(retuner.observed)} observations; next gains {retuner.gains}")
+        return retuner
     if values["retune_prior_file"]:
         prior = sweep_prior(Path(values["retune_prior_file"]).expanduser())
         source = f"the prior sweep {values['retune_prior_file']} ({len(prior)} episodes)"
@@ -59,14 +69,9 @@ def make_learner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
     # checked when learning starts (at start, or when policy switches to learning): a typo fails in one line
     if problem := learning_paths_problem(values["checkpoint_path"], values["initial_q_file"]):
         raise ValueError(f"{hi.SCHEDULER_NODE}: {problem}")
-    if checkpoint is not None and checkpoint.exists():
-        try:
-            learner = OnlineLearner.resume(checkpoint, config)
-        except QFileError as exc:
-            log_error(f"checkpoint unusable: {exc}; moved it to {move_aside(checkpoint)} and starting without it")
-        else:
-            log_info(f"resumed from checkpoint {checkpoint}: {describe(learner)}")
-            return learner
+    if (learner := resume(checkpoint, lambda path: OnlineLearner.resume(path, config), log_error)) is not None:
+        log_info(f"resumed from checkpoint {checkpoint}: {describe(learner)}")
+        return learner
     if values["initial_q_file"]:
         learner = OnlineLearner(config, RBFQFunction.load(Path(values["initial_q_file"]).expanduser()))
         log_info(f"learning from {values['initial_q_file']}: {describe(learner)}")
