@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
+from hopper_bringup import graph_tools
 from hopper_core.control.gains import Gains
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
@@ -265,7 +266,11 @@ def test_a_restarted_simulation_is_a_new_episode_for_the_scheduler_and_no_transi
 
         restarted = NodeOutput(sim.command, graph.launcher.env)
         try:
-            observer.start_sim()
+            # unpause the new simulation itself: the killed one's pause service lingers in discovery, can take the
+            # call and then vanish, which a plain start_sim takes for a simulation that ran and exited (seen twice)
+            wait_for(lambda: restarted.find(r"paused: call") is not None, 60, "the new simulation, paused",
+                     observer.spin)
+            graph_tools.start_simulation(observer.node, observer.spin, 60, gone_is_done=False)
             wait_for(lambda: len(stats) >= 2, 60, "the interrupted and the new episode 0 in the scheduler's stats",
                      observer.spin)
             wait_for(lambda: any(b.done for b in bounds[before:]) and diagnostics, 30,

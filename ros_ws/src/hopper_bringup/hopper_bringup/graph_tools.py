@@ -311,13 +311,15 @@ MATCH_SETTLE_S = 0.5
 """How long the matches a node sees must hold still before the simulation starts (see start_simulation)."""
 
 
-def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0) -> None:
+def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0, gone_is_done: bool = True) -> None:
     """Unpause a simulation started with ``start_paused``, once every subscription of ``node`` is matched and the
     matches have held still for :data:`MATCH_SETTLE_S`, so nothing the node listens to is missed at the start.
 
     A node sees only its own side of a match: a publisher's side may match a moment later, and what it sends in
     between is lost to a volatile reader (seen in CI: the first /hopper/odom of an episode, the first gains).
-    The settle time covers that moment, as ros2cli's publisher waits for its matches to settle."""
+    The settle time covers that moment, as ros2cli's publisher waits for its matches to settle. ``gone_is_done``
+    as in :func:`call_until_answered`; False for a simulation that replaced a killed one, whose dead pause
+    service can take the call and then vanish."""
     deadline = time.monotonic() + timeout
     subscriptions = list(node.subscriptions)
     last: tuple[int, ...] = ()
@@ -332,7 +334,7 @@ def start_simulation(node: Node, spin: Callable[[], None], timeout: float = 60.0
         if now > deadline:
             raise GraphError(f"timed out after {timeout:g} s waiting for the graph's publishers")
         spin()
-    set_paused(node, spin, False, max(0.1, deadline - time.monotonic()), gone_is_done=True)
+    set_paused(node, spin, False, max(0.1, deadline - time.monotonic()), gone_is_done=gone_is_done)
 
 
 class GraphClient:
