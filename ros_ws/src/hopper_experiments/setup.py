@@ -13,6 +13,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    # the Ray backend (--backend ray) and `hopper sweep` (Ray Tune, Optuna search); the local backend needs neither
+    extras_require={"ray": ["ray[tune]>=2.61", "optuna>=5.1"]},
     zip_safe=False,
     maintainer="Hopper gain scheduling maintainers",
     maintainer_email="maintainers@hopper-gains.dev",

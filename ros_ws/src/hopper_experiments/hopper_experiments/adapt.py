@@ -24,11 +24,9 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import multiprocessing
 import sys
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -43,6 +41,8 @@ from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
 from hopper_core.robot.wear import DEFAULT_WEAR, WearProfile
 from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_core.task.parallel import parallel_map
+from hopper_experiments.experiment_cli import add_backend_options, on_backend
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 from hopper_experiments.stats import bootstrap_ci
 from hopper_experiments.wear import wear_starts
@@ -72,21 +72,43 @@ class AdaptConfig:
                    prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
 
 
-def cached(cache: Path | None, kind: str, key: dict[str, Any], make: Callable[[], Any]) -> Any:
-    """``make()`` (JSON-able), from ``cache`` when the same settings and simulation code made it before."""
-    if cache is None:
-        return make()
+def cache_file(cache: Path | None, kind: str, key: dict[str, Any] | None) -> Path | None:
+    """Where the result of these settings and this simulation code is kept (None: no cache, or a ``key`` of
+    None: a result that is never kept)."""
+    if cache is None or key is None:
+        return None
     code = source_digest((*SIMULATION_MODULES, "hopper_core.robot.wear", "hopper_experiments.wear"))
     digest = hashlib.sha256(json.dumps({**key, "code": code}, sort_keys=True, default=str).encode()).hexdigest()
-    path = cache / f"adapt-{kind}-{digest[:16]}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
-    value = make()
+    return cache / f"adapt-{kind}-{digest[:16]}.json"
+
+
+def _call(job: tuple[Callable[..., Any], tuple]) -> Any:
+    fn, args = job
+    return fn(*args)
+
+
+def store(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` whole or not at all (a temporary file renamed over it)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(value))
+    tmp.write_text(text)
     tmp.replace(path)
-    return value
+
+
+def cached_calls(cache: Path | None, calls: list[tuple[str, dict[str, Any] | None, Callable[..., Any], tuple]],
+                 workers: int) -> list[Any]:
+    """``fn(*args)`` (JSON-able) of each ``(kind, key, fn, args)``: from the cache where the same settings and
+    simulation code made it, the rest in one batch on the current backend, stored by this process (the driver:
+    workers need no shared file system). Fresh values pass through JSON too, so a cached run reads alike."""
+    paths = [cache_file(cache, kind, key) for kind, key, _, _ in calls]
+    values = [json.loads(p.read_text()) if p is not None and p.is_file() else None for p in paths]
+    todo = [i for i, v in enumerate(values) if v is None]
+    for i, value in zip(todo, parallel_map(_call, [calls[i][2:] for i in todo], workers), strict=True):
+        text = json.dumps(value)
+        values[i] = json.loads(text)
+        if paths[i] is not None:
+            store(paths[i], text)
+    return values
 
 
 def returns_of(policy: GainsPolicy, starts: list, healthy_until: int, profile: WearProfile) -> list[float]:
@@ -108,8 +130,8 @@ def sweep(candidates: tuple[Gains, ...], starts: list, profile: WearProfile) -> 
     return np.array([returns_of(FixedGainsPolicy(g), starts, 0, profile) for g in candidates])
 
 
-def _sweep_job(args: tuple) -> np.ndarray:
-    return sweep(*args)
+def mean_return(gains: Gains, starts: list, profile: WearProfile) -> float:
+    return float(np.mean(returns_of(FixedGainsPolicy(gains), starts, 0, profile)))
 
 
 def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
@@ -120,44 +142,49 @@ def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
     return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
 
 
-def _run_job(args: tuple[AdaptConfig, str, int, Gains, Path | None]) -> dict[str, Any]:
-    config, name, seed, retune, cache = args
-    profile = PROFILES[name]
-    starts = wear_starts(seed, config.episodes_before + config.episodes_after)
-    candidates = [g.as_dict() for g in config.candidates]
-    sweep_data = cached(cache, "prior", {"seed": seed, "prior_episodes": config.prior_episodes,
-                                         "candidates": candidates}, lambda: prior_sweep(config, seed))
+def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, list]) -> dict[str, Any]:
+    """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep."""
     prior = [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
              for r in row]
     learner = EpisodeRetuner(prior, config.retuner, config.candidates)
-    online = returns_of(learner, starts, config.episodes_before, profile)
+    online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
+                        config.episodes_before, PROFILES[name])
     played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
-    after = starts[config.episodes_before:]
-    worn = {"seed": seed, "wear": profile.changes(), "before": config.episodes_before}
-    return {"profile": name, "seed": seed, "gp_ucb": online, "gp_ucb_changes": learner.changes,
-            "unchanged": cached(cache, "unchanged", {**worn, "after": config.episodes_after}, lambda: returns_of(
-                FixedGainsPolicy(HAND_TUNED), starts, config.episodes_before, profile)),
-            "retune": cached(cache, "retune", {**worn, "after": config.episodes_after, "gains": retune.as_dict()},
-                             lambda: returns_of(FixedGainsPolicy(retune), after, 0, profile)),
-            "gp_ucb_gains": played}
+    return {"gp_ucb": online, "gp_ucb_changes": learner.changes, "gp_ucb_gains": played}
 
 
-def choose_retune(config: AdaptConfig, name: str, workers: int, cache: Path | None = None
-                  ) -> tuple[Gains, list[float]]:
-    """The best candidate on ``retune_episodes`` worn starts (split over the workers), and every candidate's mean."""
-    def sweep_all() -> list[float]:
-        starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
-        parts = [config.candidates[i::workers] for i in range(workers)]
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            results = list(pool.map(_sweep_job, [(p, starts, PROFILES[name]) for p in parts if p]))
-        means = {g: float(row.mean()) for p, r in zip(parts, results, strict=False)
-                 for g, row in zip(p, r, strict=True)}
-        return [means[g] for g in config.candidates]
+def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_only: bool) -> list[float]:
+    """Fixed gains over the seed's starts (the robot worn from ``episodes_before``), or over its worn ones only."""
+    starts = wear_starts(seed, config.episodes_before + config.episodes_after)
+    if after_only:
+        return returns_of(FixedGainsPolicy(gains), starts[config.episodes_before:], 0, PROFILES[name])
+    return returns_of(FixedGainsPolicy(gains), starts, config.episodes_before, PROFILES[name])
 
-    means = cached(cache, "choice", {"wear": PROFILES[name].changes(), "episodes": config.retune_episodes,
-                                     "candidates": [g.as_dict() for g in config.candidates]}, sweep_all)
-    best = config.candidates[int(np.argmax(means))]  # the first of equal means, as max() over the candidates
-    return best, means
+
+def prior_key(config: AdaptConfig, seed: int) -> dict[str, Any]:
+    return {"seed": seed, "prior_episodes": config.prior_episodes,
+            "candidates": [g.as_dict() for g in config.candidates]}
+
+
+def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
+                   ) -> dict[str, tuple[Gains, list[float]]]:
+    """Per profile, the best candidate on ``retune_episodes`` worn starts and every candidate's mean."""
+    starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
+    out = {}
+    for name in config.profiles:
+        key = {"wear": PROFILES[name].changes(), "episodes": config.retune_episodes,
+               "candidates": [g.as_dict() for g in config.candidates]}
+        path = cache_file(cache, "choice", key)
+        if path is not None and path.is_file():
+            means = json.loads(path.read_text())
+        else:  # one job per candidate; the list of means is kept as one entry
+            means = parallel_map(_call, [(mean_return, (g, starts, PROFILES[name])) for g in config.candidates],
+                                 workers)
+            if path is not None:
+                store(path, json.dumps(means))
+        best = config.candidates[int(np.argmax(means))]  # the first of equal means, as max() over the candidates
+        out[name] = (best, means)
+    return out
 
 
 def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune: Gains) -> dict[str, Any]:
@@ -189,15 +216,23 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
 
 def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
     start = time.perf_counter()
-    workers = workers or multiprocessing.cpu_count()
-    retunes = {}
-    for name in config.profiles:
-        retunes[name] = choose_retune(config, name, workers, cache)
-        print(f"{name}: retune {retunes[name][0]}", file=sys.stderr, flush=True)
-    jobs = [(config, name, seed, retunes[name][0], cache) for name in config.profiles for seed in config.seeds]
-    context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        runs = list(pool.map(_run_job, jobs))
+    retunes = choose_retunes(config, workers, cache)
+    for name, (gains, _) in retunes.items():
+        print(f"{name}: retune {gains}", file=sys.stderr, flush=True)
+    priors = dict(zip(config.seeds, cached_calls(cache, [("prior", prior_key(config, seed), prior_sweep, (config, seed))
+                                                          for seed in config.seeds], workers), strict=True))
+    pairs = [(name, seed) for name in config.profiles for seed in config.seeds]
+    calls = []
+    for name, seed in pairs:
+        worn = {"seed": seed, "wear": PROFILES[name].changes(), "before": config.episodes_before,
+                "after": config.episodes_after}
+        calls += [("online", None, online_run, (config, name, seed, priors[seed])),
+                  ("unchanged", worn, fixed_run, (config, name, seed, HAND_TUNED, False)),
+                  ("retune", {**worn, "gains": retunes[name][0].as_dict()}, fixed_run,
+                   (config, name, seed, retunes[name][0], True))]
+    values = cached_calls(cache, calls, workers)  # the online runs are never kept: the learner is what changes
+    runs = [{"profile": name, "seed": seed, **values[3 * k], "unchanged": values[3 * k + 1],
+             "retune": values[3 * k + 2]} for k, (name, seed) in enumerate(pairs)]
     profiles = {name: summarise(config, runs, name, retunes[name][0]) for name in config.profiles}
     for name, p in profiles.items():
         print(f"{name}: online minus unchanged {p['diff_online_vs_unchanged']:.1f} "
@@ -212,10 +247,7 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")
-    first = config.seeds[0]
-    (out_dir / "prior_sweep.json").write_text(json.dumps(cached(cache, "prior", {
-        "seed": first, "prior_episodes": config.prior_episodes, "candidates": [g.as_dict() for g in config.candidates]},
-        lambda: prior_sweep(config, first))) + "\n")
+    (out_dir / "prior_sweep.json").write_text(json.dumps(priors[config.seeds[0]]) + "\n")
     (out_dir / "retune_sweep.json").write_text(json.dumps(
         {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
          for name, (_, means) in retunes.items()}) + "\n")
@@ -229,6 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, help="seeds (default 5)")
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
     parser.add_argument("--workers", type=int, default=0)
+    add_backend_options(parser)
     parser.add_argument("--cache", type=Path, default=Path("results/cache"),
                         help="cache of the prior sweeps, the retune's choice and the fixed gains' runs")
     parser.add_argument("--no-cache", action="store_true", help="simulate everything again")
@@ -243,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")
         config = replace(config, seeds=tuple(range(args.seeds)))
-    run(config, args.out, args.workers, None if args.no_cache else args.cache)
+    with on_backend(parser, args):
+        run(config, args.out, args.workers, None if args.no_cache else args.cache)
     return 0
 
 

@@ -7,10 +7,17 @@ and worker processes; one place keeps those options spelled, checked and reporte
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import importlib.util
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Protocol, Self, TypeVar
+
+from hopper_core.task.parallel import BACKENDS, Backend, BackendUnavailableError, using
+
+SHIPPED = ("hopper_core", "hopper_experiments")
+"""The pure-Python packages a Ray cluster's workers receive with the job (the ROS packages never go)."""
 
 
 class ExperimentConfig(Protocol):
@@ -34,7 +41,33 @@ def experiment_parser(prog: str, description: str, out: Path, *, out_help: str |
     parser.add_argument("--seeds", type=int, default=None, help=seeds_help)
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
     parser.add_argument("--workers", type=int, default=0, help=workers_help)
+    add_backend_options(parser)
     return parser
+
+
+def add_backend_options(parser: argparse.ArgumentParser) -> None:
+    """``--backend local|ray`` and ``--ray-address``: where the experiment's episodes run."""
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the episodes run: local worker processes (default) or Ray; the numbers are the "
+                             "same on both")
+    parser.add_argument("--ray-address", metavar="ADDR",
+                        help="a running Ray cluster (host:port of its head, or ray://host:10001); default with "
+                             "--backend ray: start a local Ray instance of --workers CPUs for this run")
+
+
+@contextmanager
+def on_backend(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[Backend]:
+    """Run the body on the backend the options name; a missing Ray or an unreachable cluster is a usage error."""
+    if args.ray_address and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        parser.error("--backend ray needs Ray: pip install 'hopper_experiments[ray]'")
+    backend = Backend(args.backend, args.ray_address, num_cpus=max(args.workers, 0), ship=SHIPPED)
+    try:
+        with using(backend):
+            yield backend
+    except BackendUnavailableError as error:
+        parser.exit(2, f"{parser.prog}: {error}\n")
 
 
 def at_least_one(parser: argparse.ArgumentParser, option: str, value: int | None) -> int | None:
@@ -52,9 +85,10 @@ def experiment_config(parser: argparse.ArgumentParser, args: argparse.Namespace,
     return config
 
 
-def run_and_show(run: Callable[[C, Path, Path | None, int], dict[str, Any]], config: C, args: argparse.Namespace,
-                 cache: Path | None) -> dict[str, Any]:
+def run_and_show(parser: argparse.ArgumentParser, run: Callable[[C, Path, Path | None, int], dict[str, Any]],
+                 config: C, args: argparse.Namespace, cache: Path | None) -> dict[str, Any]:
     """Run the experiment into ``--out`` and print its ``results.md``; returns the run's summary."""
-    summary = run(config, args.out, cache, args.workers)
+    with on_backend(parser, args):
+        summary = run(config, args.out, cache, args.workers)
     print((args.out / "results.md").read_text())
     return summary

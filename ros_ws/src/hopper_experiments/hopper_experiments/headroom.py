@@ -23,25 +23,24 @@ import hashlib
 import inspect
 import json
 import math
-import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from itertools import product
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy
 from hopper_core.learning.tuning import from_unit, to_unit
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import run_episode
+from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
+from hopper_experiments.experiment_cli import add_backend_options, on_backend
 from hopper_experiments.oracle import oracle_episode
 from hopper_experiments.oracle_choices import choice_rows, explain
 from hopper_experiments.stats import bootstrap_ci
@@ -138,14 +137,9 @@ class Runner:
         keys = [json.dumps([j[0], j[1], j[2], list(j[3].as_array()), *j[4:]]) for j in jobs]
         todo = [(scenario, job) for job, key in zip(jobs, keys, strict=True) if key not in store]
         if todo:
-            workers = self.workers or multiprocessing.cpu_count()
-            context = multiprocessing.get_context("fork")
             label = f"{scenario.name}: {todo[0][1][0]} episodes"
-            with ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool, \
-                    tqdm(total=len(todo), desc=label, unit="ep", leave=False, mininterval=1.0, disable=None) as bar:
-                for (_, job), outcome in zip(todo, pool.map(_job, todo, chunksize=1), strict=True):
-                    store[keys[jobs.index(job)]] = outcome
-                    bar.update(1)
+            for (_, job), outcome in zip(todo, parallel_map(_job, todo, self.workers, progress=label), strict=True):
+                store[keys[jobs.index(job)]] = outcome
             if path is not None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(store))
@@ -427,6 +421,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenarios", help=f"comma-separated, from {', '.join(SCENARIOS)} (default: all)")
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
     parser.add_argument("--workers", type=int, default=0)
+    add_backend_options(parser)
     parser.add_argument("--n-oracle", type=int)
     args = parser.parse_args(argv)
     config = HeadroomConfig.quick() if args.quick else HeadroomConfig()
@@ -439,7 +434,8 @@ def main(argv: list[str] | None = None) -> int:
         config = replace(config, scenarios=tuple(args.scenarios.split(",")))
     if args.n_oracle is not None:
         config = replace(config, n_oracle=args.n_oracle)
-    summary = run(config, args.out, args.cache, args.workers)
+    with on_backend(parser, args):
+        summary = run(config, args.out, args.cache, args.workers)
     print(table(summary))
     return 0
 

@@ -26,6 +26,7 @@ from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, save_schedule, transitions
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
+from hopper_experiments.experiment_cli import add_backend_options, on_backend
 from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
 from hopper_experiments.stats import bootstrap_ci
 
@@ -154,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--workers", type=int, default=0)
+    add_backend_options(parser)
     parser.add_argument("--save-schedules", type=Path, metavar="DIR",
                         help="write each scenario's schedule of the first seed to DIR/NAME.npz (policy:=schedule)")
     args = parser.parse_args(argv)
@@ -162,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         config = replace(config, scenarios=tuple(args.scenarios.split(",")))
     if args.seeds:
         config = replace(config, seeds=tuple(range(args.seeds)))
-    run(config, args.headroom, args.out, args.workers, args.save_schedules)
+    with on_backend(parser, args):
+        run(config, args.headroom, args.out, args.workers, args.save_schedules)
     return 0
 
 

@@ -364,7 +364,7 @@ def main(argv: list[str] | None = None) -> int:
     config = experiment_config(parser, args, ReproduceConfig)
     if at_least_one(parser, "--episodes", args.episodes) is not None:
         config = replace(config, n_episodes=args.episodes)
-    summary = run_and_show(run, config, args, None if args.no_cache else args.cache)
+    summary = run_and_show(parser, run, config, args, None if args.no_cache else args.cache)
     print(f"wrote {args.out}/summary.json, results.md, results.csv, per_case.csv, fig2_exp1.png, fig3_exp2.png "
           f"({summary['wall_s']:.0f} s)")
     return 0

@@ -27,10 +27,8 @@ import argparse
 import csv
 import json
 import math
-import multiprocessing
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -44,6 +42,7 @@ from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
 from hopper_core.robot.wear import DEFAULT_WEAR, WEAR_ITEMS, WearProfile
 from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_core.task.parallel import parallel_map
 from hopper_experiments.experiment_cli import experiment_config, experiment_parser, run_and_show
 from hopper_experiments.reproduce import ReproduceConfig, collect_dataset, experiment1
 from hopper_experiments.stats import bootstrap_ci
@@ -242,18 +241,14 @@ def _plot(config: WearConfig, out_dir: Path, runs: list[dict]) -> None:
 
 def run(config: WearConfig, out_dir: Path, cache: Path | None, workers: int = 0) -> dict:
     start = time.perf_counter()
-    workers = workers or multiprocessing.cpu_count()
     frozen = frozen_schedules(config, cache, workers) if "batch_frozen" in config.methods else {}
     jobs = [(config, seed, m, frozen.get(seed)) for seed in config.seeds for m in config.methods]
     # spawn, not fork: the online learners fit K-means (OpenMP) in the workers, and OpenMP's thread pool,
     # already started in this process by the frozen schedules' K-means, does not survive a fork
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
-        runs = []
-        for run_ in pool.map(_job, jobs):
-            runs.append(run_)
-            print(f"seed {run_['seed']} {run_['method']}: mean return {np.mean(run_['returns']):.1f}",
-                  file=sys.stderr, flush=True)
+    runs = parallel_map(_job, jobs, workers, start="spawn")
+    for run_ in runs:
+        print(f"seed {run_['seed']} {run_['method']}: mean return {np.mean(run_['returns']):.1f}",
+              file=sys.stderr, flush=True)
     return write_outputs(config, out_dir, runs, time.perf_counter() - start)
 
 
@@ -275,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"hopper wear: {exc}", file=sys.stderr)
         return 2
-    run_and_show(run, config, args, args.cache)
+    run_and_show(parser, run, config, args, args.cache)
     return 0
 
 

@@ -7,12 +7,9 @@ policy, same conditions, same numbers, bit for bit.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -20,6 +17,7 @@ from hopper_core.control.policy import GainsPolicy
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.simulator import Simulator
 from hopper_core.task.episode import EpisodeConfig, EpisodeResult, run_episode
+from hopper_core.task.parallel import current, parallel_map, progress_bar
 
 
 @dataclass(frozen=True)
@@ -64,52 +62,26 @@ def _episode_job(args: tuple[Job, EpisodeConfig]) -> EpisodeResult:
 
 def run_jobs(jobs: Sequence[Job], config: EpisodeConfig | None = None, workers: int = 1,
              progress: str | None = None) -> list[EpisodeResult]:
-    """Run the episodes, in order or over ``workers`` processes (0 = one per core); results in job order.
-
-    With ``progress`` (a label), a progress bar goes to stderr.
-    """
+    """Run the episodes, in order or over ``workers`` (0 = every CPU) of the current backend
+    (:mod:`hopper_core.task.parallel`); results in job order. With ``progress`` (a label), a progress bar."""
     config = config if config is not None else EpisodeConfig()
-    workers = workers or os.cpu_count() or 1
-    bar = _progress_bar(len(jobs), progress)
-    try:
-        if workers <= 1 or len(jobs) <= 1:
-            from hopper_core.robot.sim import HopperSim
+    if current().kind == "local" and (workers == 1 or len(jobs) <= 1):
+        from hopper_core.robot.sim import HopperSim
 
-            with HopperSim(config.robot) as sim:
-                results = []
-                for job in jobs:
-                    index, ic, policy = job[:3]
-                    own = job[3] if len(job) > 3 else config
-                    results.append(run_episode(ic, policy, own, sim=sim, episode=index))
-                    bar.update(1)
-                return results
-        # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
-        context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+        bar = progress_bar(len(jobs), progress)
+        with HopperSim(config.robot) as sim:
             results = []
-            chunk = max(1, min(8, len(jobs) // (4 * workers)))
-            for result in pool.map(_episode_job, [(job, config) for job in jobs], chunksize=chunk):
-                results.append(result)
+            for job in jobs:
+                index, ic, policy = job[:3]
+                own = job[3] if len(job) > 3 else config
+                results.append(run_episode(ic, policy, own, sim=sim, episode=index))
                 bar.update(1)
-            return results
-    finally:
         bar.close()
-
-
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress_bar(total: int, label: str | None) -> Any:  # tqdm, or a stand-in without a label
-    if label is None:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=label, unit="ep", leave=False, mininterval=1.0, disable=None)  # off without a tty
+        return results
+    # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
+    width = workers or os.cpu_count() or 1
+    chunk = max(1, min(8, len(jobs) // (4 * width)))
+    return parallel_map(_episode_job, [(job, config) for job in jobs], workers, chunksize=chunk, progress=progress)
 
 
 def run_episodes(
