@@ -497,7 +497,7 @@ def _add_graph_verbs(sub: argparse._SubParsersAction) -> None:
 PASS_THROUGH = {"reproduce": "hopper_experiments.reproduce", "plot": "hopper_bringup.run_plots",
                 "wear": "hopper_experiments.wear", "render": "hopper_experiments.render",
                 "headroom": "hopper_experiments.headroom", "learn": "hopper_experiments.learn",
-                "adapt": "hopper_experiments.adapt"}
+                "adapt": "hopper_experiments.adapt", "sweep": "hopper_experiments.sweep"}
 """Verbs with their own argument parsers (``main(argv)`` of the module), imported only when used."""
 
 
@@ -551,6 +551,7 @@ def parser() -> argparse.ArgumentParser:
     for name, text in (("headroom", "how much a gain schedule could win per scenario (hopper headroom --help)"),
                        ("learn", "learned schedules on the scenarios against the headroom (hopper learn --help)"),
                        ("adapt", "retuning the gains under wear by GP-UCB over episodes (hopper adapt --help)"),
+                       ("sweep", "the retuner's hyperparameters searched as Ray Tune trials (hopper sweep --help)"),
                        ("plot", "PNG pictures of a recorded run (hopper plot --help)"),
                        ("wear", "adaptation under wear: fixed, frozen and online schedules (hopper wear --help)"),
                        ("render", "a GIF of one episode, headless (hopper render --help)")):

@@ -214,8 +214,10 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
             "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks}
 
 
-def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
-    start = time.perf_counter()
+def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, online: bool = True
+                    ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, dict[str, list]], list[dict[str, Any]]]:
+    """The retune of every profile, the prior sweep of every seed and the runs of every (profile, seed): the
+    fixed gains' (unchanged, retune; cached) and, with ``online``, the retuner's, all in one batch."""
     retunes = choose_retunes(config, workers, cache)
     for name, (gains, _) in retunes.items():
         print(f"{name}: retune {gains}", file=sys.stderr, flush=True)
@@ -226,13 +228,20 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
     for name, seed in pairs:
         worn = {"seed": seed, "wear": PROFILES[name].changes(), "before": config.episodes_before,
                 "after": config.episodes_after}
-        calls += [("online", None, online_run, (config, name, seed, priors[seed])),
-                  ("unchanged", worn, fixed_run, (config, name, seed, HAND_TUNED, False)),
+        calls += [("unchanged", worn, fixed_run, (config, name, seed, HAND_TUNED, False)),
                   ("retune", {**worn, "gains": retunes[name][0].as_dict()}, fixed_run,
                    (config, name, seed, retunes[name][0], True))]
-    values = cached_calls(cache, calls, workers)  # the online runs are never kept: the learner is what changes
-    runs = [{"profile": name, "seed": seed, **values[3 * k], "unchanged": values[3 * k + 1],
-             "retune": values[3 * k + 2]} for k, (name, seed) in enumerate(pairs)]
+        if online:  # never kept: the learner is what changes
+            calls.append(("online", None, online_run, (config, name, seed, priors[seed])))
+    values = iter(cached_calls(cache, calls, workers))
+    runs = [{"profile": name, "seed": seed, "unchanged": next(values), "retune": next(values),
+             **(next(values) if online else {})} for name, seed in pairs]
+    return retunes, priors, runs
+
+
+def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
+    start = time.perf_counter()
+    retunes, priors, runs = adaptation_runs(config, workers, cache)
     profiles = {name: summarise(config, runs, name, retunes[name][0]) for name in config.profiles}
     for name, p in profiles.items():
         print(f"{name}: online minus unchanged {p['diff_online_vs_unchanged']:.1f} "
