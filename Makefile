@@ -33,7 +33,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 bench: $(STAMP)
-	$(PY) bench/bench_core.py && $(PY) bench/bench_graph.py
+	$(PY) bench/bench_core.py && $(PY) bench/bench_graph.py && $(PY) bench/bench_ray.py
 
 # The report's batch experiments with baselines and CIs: results/reproduce/ (summary.json, tables, figures).
 reproduce: $(STAMP)

@@ -12,6 +12,11 @@ batch is measured: ``evaluate(FixedGainsPolicy(HAND_TUNED), training_set(N))`` (
 * ``ray_identical_to_local``: every Ray run gives the local pool's per-episode totals, fallen flags and
   step counts exactly (bit for bit).
 
+The speedup cannot exceed what the machine gives two processes, so beside it ``cpu_scaling_2_processes`` is
+measured in every repetition: a pure-Python CPU loop run in 1 process, then the same loop in each of 2 forked
+processes at once, 2 x t1 / t2 (2.0 on two free cores; less where the 2 vCPUs share a physical core or the host
+is busy). It is context, not a target.
+
 What is and is not charged: Ray is started once (``ray_init_s``), then a small warm-up batch on 2 workers
 starts the Ray worker processes, imports the project in them and opens each worker's PyBullet world; its wall
 time on the fresh instance is ``ray_cold_start_s`` (the same small batch again, warm, is
@@ -29,11 +34,13 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import multiprocessing
 import os
 import statistics
 import sys
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +56,29 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 RAY_CPUS = 2
 TARGET_SPEEDUP = 1.8  # episodes/s, 2 Ray workers over 1
 TARGET_OVERHEAD = 0.05  # (Ray wall - local pool wall) / local pool wall, 2 workers each
+BURN_ITERATIONS = 10_000_000  # the CPU-scaling loop, about 0.5 s in one process
+
+
+def burn(n: int) -> int:
+    """A pure-Python CPU-bound loop (no memory traffic, no I/O)."""
+    total = 0
+    for i in range(n):
+        total += i * i
+    return total
+
+
+def cpu_scaling(n: int = BURN_ITERATIONS) -> float:
+    """2 x (the loop in 1 process) / (the loop in each of 2 forked processes at once): 2.0 on two free cores."""
+    start = time.perf_counter()
+    burn(n)
+    one = time.perf_counter() - start
+    # a pool that ends its processes by a sentinel, not SIGTERM (forked from the Ray driver, they have its handler)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+        list(pool.map(burn, [1000, 1000]))  # the processes are up before the clock starts
+        start = time.perf_counter()
+        list(pool.map(burn, [n, n]))
+        two = time.perf_counter() - start
+    return 2 * one / two
 
 
 def timed(conditions: Sequence[InitialCondition], workers: int) -> tuple[float, Evaluation]:
@@ -75,6 +105,7 @@ def measure(episodes: int, warmup: int, repetitions: int) -> dict[str, Any]:
     local_s: list[float] = []
     ray2_s: list[float] = []
     ray1_s: list[float] = []
+    scaling: list[float] = []
     local_evals: list[Evaluation] = []
     ray_evals: list[Evaluation] = []
     start = time.perf_counter()
@@ -86,6 +117,7 @@ def measure(episodes: int, warmup: int, repetitions: int) -> dict[str, Any]:
         warm_small_s, _ = timed(small, RAY_CPUS)
         cluster_cpus = ray.cluster_resources().get("CPU", 0)
         for rep in range(repetitions):
+            scaling.append(cpu_scaling())
             def run_local() -> None:
                 with using(Backend("local")):
                     seconds, evaluation = timed(conditions, RAY_CPUS)
@@ -108,6 +140,10 @@ def measure(episodes: int, warmup: int, repetitions: int) -> dict[str, Any]:
     return {
         "ray_speedup_2_workers": ray1 / ray2,
         "ray_overhead_fraction": (ray2 - local) / local,
+        # the same fraction within each repetition (Ray and local pool run back to back), smallest and largest
+        "ray_overhead_fraction_paired_min": min((r - lo) / lo for r, lo in zip(ray2_s, local_s, strict=True)),
+        "ray_overhead_fraction_paired_max": max((r - lo) / lo for r, lo in zip(ray2_s, local_s, strict=True)),
+        **spread("cpu_scaling_2_processes", scaling),
         "ray_identical_to_local": all(same(reference, e) for e in [*local_evals, *ray_evals]),
         **spread("ray_2w_wall_s", ray2_s), **spread("ray_1w_wall_s", ray1_s), **spread("local_2w_wall_s", local_s),
         "ray_2w_episodes_per_s": episodes / ray2, "ray_1w_episodes_per_s": episodes / ray1,
@@ -146,8 +182,12 @@ def report(r: dict[str, Any], wall_s: float, output: Path) -> None:
           f"{r['ray_cold_start_s']:.2f} s, warm {r['ray_warm_small_batch_s']:.2f} s")
     print(f"  speedup 2 / 1 Ray workers   {speedup:6.2f}x   target >= {TARGET_SPEEDUP}x   "
           f"{verdict(speedup >= TARGET_SPEEDUP)}")
+    print(f"  machine: CPU loop, 2 / 1 processes {r['cpu_scaling_2_processes']:.2f}x "
+          f"(min {r['cpu_scaling_2_processes_min']:.2f}, max {r['cpu_scaling_2_processes_max']:.2f}): "
+          "the ceiling of the speedup here")
     print(f"  Ray overhead vs local pool  {overhead:+6.1%}   target <= {TARGET_OVERHEAD:.0%}    "
-          f"{verdict(overhead <= TARGET_OVERHEAD)}")
+          f"{verdict(overhead <= TARGET_OVERHEAD)}   (per repetition {r['ray_overhead_fraction_paired_min']:+.1%}"
+          f" .. {r['ray_overhead_fraction_paired_max']:+.1%})")
     print(f"  identical to the local pool {r['ray_identical_to_local']!s:>6}   "
           f"(totals, falls, steps of every run)  {verdict(r['ray_identical_to_local'])}")
     print(f"  benchmark wall time {wall_s:.0f} s; merged into {output}")
@@ -155,9 +195,10 @@ def report(r: dict[str, Any], wall_s: float, output: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=240, help="episodes in the timed batch")
+    parser.add_argument("--episodes", type=int, default=96, help="episodes in the timed batch")
     parser.add_argument("--warmup", type=int, default=8, help="episodes in the untimed warm-up batch")
-    parser.add_argument("--repetitions", type=int, default=3, help="timed repetitions of each run")
+    parser.add_argument("--repetitions", type=int, default=7,
+                        help="timed repetitions of each run (3 of 160 episodes did not resolve 5%% here)")
     parser.add_argument("--output", type=Path, default=REPO_ROOT / "bench" / "results" / "latest.json")
     args = parser.parse_args()
     if args.episodes < 2 or args.warmup < 2 or args.repetitions < 1:

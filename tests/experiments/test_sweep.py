@@ -41,7 +41,8 @@ def test_a_small_sweep_runs_its_trials_on_ray_and_each_trial_is_the_retuner_with
 
 
 @pytest.mark.parametrize(("text", "problem"), [
-    ("gamma=0:1", "not a float setting"), ("beta=1", "expected NAME=LOW:HIGH"), ("beta=2:1", "LOW < HIGH"),
+    ("gamma=0:1", "not a numeric setting"), ("change_reference=5:30:log", "integer setting"),
+    ("change_reference=5.5:30", "integer setting"), ("beta=1", "expected NAME=LOW:HIGH"), ("beta=2:1", "LOW < HIGH"),
     ("beta=0:1:log", "LOW > 0 for log"), ("beta=0.1:1:cubic", "must be 'log'"), ("beta=nan:1", "finite")])
 def test_a_bad_search_space_item_is_named_in_the_error(text, problem):
     with pytest.raises(ValueError, match=problem):
@@ -51,6 +52,7 @@ def test_a_bad_search_space_item_is_named_in_the_error(text, problem):
 def test_the_search_space_items_parse_to_ranges():
     assert parse_space(["beta=0.1:2:log", "forget=1:50"]) == {"beta": (0.1, 2.0, "log"), "forget": (1.0, 50.0,
                                                                                                       "uniform")}
+    assert parse_space(["change_reference=5:30"]) == {"change_reference": (5, 30, "int")}
     assert set(SPACE) <= set(SweepConfig().space)
 
 

@@ -34,8 +34,9 @@ TUNING_SEED = 100
 
 SPACE: dict[str, tuple[float, float, str]] = {
     "beta": (0.1, 2.0, "log"), "memory": (10.0, 200.0, "log"), "length_scale": (0.1, 0.6, "uniform"),
-    "forget": (1.0, 50.0, "log"), "change_threshold": (3.0, 10.0, "uniform")}
-"""The default search space: RetuneConfig field -> (low, high, log or uniform)."""
+    "forget": (1.0, 50.0, "log"), "change_threshold": (3.0, 10.0, "uniform"), "change_reference": (5, 30, "int")}
+"""The default search space: RetuneConfig field -> (low, high, how: log, uniform, or int for integer fields,
+both ends included)."""
 
 
 @dataclass(frozen=True)
@@ -54,15 +55,17 @@ class SweepConfig:
 
 
 def parse_space(texts: list[str]) -> dict[str, tuple[float, float, str]]:
-    """``NAME=LOW:HIGH[:log]`` items as a search space over RetuneConfig's float fields (ValueError naming the
-    bad item)."""
-    fields = {k for k, v in RetuneConfig().__dict__.items() if isinstance(v, float)}
+    """``NAME=LOW:HIGH[:log]`` items as a search space over RetuneConfig's numeric fields (ValueError naming the
+    bad item); an integer field's range is of integers."""
+    numeric = {k: type(v) for k, v in RetuneConfig().__dict__.items() if isinstance(v, int | float)}
+    fields = set(numeric)
     space = {}
     for text in texts:
         name, _, bounds = text.partition("=")
         parts = bounds.split(":")
         if name not in fields:
-            raise ValueError(f"{text!r}: {name!r} is not a float setting of the retuner ({', '.join(sorted(fields))})")
+            raise ValueError(f"{text!r}: {name!r} is not a numeric setting of the retuner "
+                             f"({', '.join(sorted(fields))})")
         try:
             low, high = float(parts[0]), float(parts[1])
         except (IndexError, ValueError):
@@ -72,6 +75,10 @@ def parse_space(texts: list[str]) -> dict[str, tuple[float, float, str]]:
             raise ValueError(f"{text!r}: the third part, if any, must be 'log'")
         if not (math.isfinite(low) and math.isfinite(high) and low < high) or (kind == "log" and low <= 0):
             raise ValueError(f"{text!r}: needs finite LOW < HIGH (LOW > 0 for log)")
+        if numeric[name] is int:
+            if kind == "log" or low != int(low) or high != int(high):
+                raise ValueError(f"{text!r}: {name} is an integer setting: integer LOW:HIGH, no log")
+            low, high, kind = int(low), int(high), "int"
         space[name] = (low, high, kind)
     return space
 
@@ -101,8 +108,8 @@ def _trial(params: dict[str, float], config: AdaptConfig, shared: dict[str, Any]
 def search_space(space: dict[str, tuple[float, float, str]]) -> dict[str, Any]:
     from ray import tune
 
-    return {name: (tune.loguniform if kind == "log" else tune.uniform)(low, high)
-            for name, (low, high, kind) in space.items()}
+    how = {"log": tune.loguniform, "uniform": tune.uniform, "int": lambda lo, hi: tune.randint(lo, hi + 1)}
+    return {name: how[kind](low, high) for name, (low, high, kind) in space.items()}
 
 
 def run(config: SweepConfig, out_dir: Path, workers: int = 0, cache: Path | None = None,
