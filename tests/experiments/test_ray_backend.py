@@ -85,12 +85,13 @@ def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     ("reproduce", "summary.json", ("--no-cache",)),
     ("adapt", "summary.json", ("--no-cache",)),
     ("headroom", "headroom.json", ()),
+    ("wear", "summary.json", ()),  # its online learners fit K-means (OpenMP) in the workers
 ])
 def test_a_small_run_gives_the_same_summary_on_ray_as_on_the_local_pool(ray_head, tmp_path, verb, summary, extra):
     outs = {}
     for backend, options in (("local", ()), ("ray", ("--backend", "ray", "--ray-address", ray_head))):
         out = tmp_path / backend
-        cache = () if extra else ("--cache", str(tmp_path / f"cache-{backend}"))  # headroom: a cold cache each
+        cache = () if extra else ("--cache", str(tmp_path / f"cache-{backend}"))  # a cold cache each
         done = run_cli(verb, "--quick", "--workers", "2", "--out", str(out), *extra, *cache, *options)
         assert done.returncode == 0, f"{verb} on {backend} failed:\n{done.stderr[-3000:]}"
         outs[backend] = json.loads((out / summary).read_text())
