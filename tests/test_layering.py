@@ -84,3 +84,14 @@ def test_a_package_declares_the_ros_and_workspace_packages_it_imports(package):
     used = {dependency for path in (SRC / package).rglob("*.py") if "egg-info" not in str(path)
             for name in imported_modules(path) if (dependency := ros_or_project_dependency(name))}
     assert used - {package} <= declared, f"{package}/package.xml lacks {sorted(used - {package} - declared)}"
+
+
+def test_what_a_ray_cluster_receives_imports_no_ros():
+    """The packages sent to a Ray cluster's workers with the job (docs/distributed.md) run without ROS."""
+    from hopper_experiments.experiment_cli import SHIPPED
+
+    assert SHIPPED == ("hopper_core", "hopper_experiments")
+    for package in SHIPPED:
+        for path in sorted((SRC / package / package).rglob("*.py")):
+            for name in imported_modules(path):
+                assert ros_or_project_dependency(name) in (None, *SHIPPED), f"{path.name} imports {name}"
