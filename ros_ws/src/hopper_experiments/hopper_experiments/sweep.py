@@ -8,8 +8,9 @@ gains' over all episodes, before the wear (exploration's price) and after it (th
 The sweep tunes on its own seeds (100, 101, ...), never on ``hopper adapt``'s (0 .. 4), so a setting it picks is
 then measured on starts it has not seen. What every trial shares (the prior sweeps, the retune's choice, the
 fixed gains' runs) runs once, first, as one batch on the same Ray instance and is handed to the trials through
-Ray's object store; each trial needs one CPU. Runs are repeatable with one trial at a time (``--concurrent 1``):
-with more, Optuna's suggestions depend on the order trials finish in.
+Ray's object store; each trial needs one CPU. The retuner's defaults are one more trial, run first (when the
+space holds them), so the table shows what the sweep found against them on the same seeds. Runs are repeatable
+with one trial at a time (``--concurrent 1``): with more, Optuna's suggestions depend on the order trials finish in.
 """
 
 from __future__ import annotations
@@ -123,11 +124,15 @@ def run(config: SweepConfig, out_dir: Path, workers: int = 0, cache: Path | None
     retunes, priors, runs = adaptation_runs(config.adapt, workers, cache, online=False)
     shared = {"retunes": {name: gains for name, (gains, _) in retunes.items()}, "priors": priors, "runs": runs}
     concurrent = config.concurrent or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    defaults = {k: getattr(config.adapt.retuner, k) for k in config.space}
+    inside = all(low <= defaults[k] <= high for k, (low, high, _) in config.space.items())
+    search = OptunaSearch(metric="objective", mode="max", seed=config.search_seed,
+                          points_to_evaluate=[defaults] if inside else None)  # the defaults: a trial like the rest
     tuner = tune.Tuner(
         tune.with_resources(tune.with_parameters(_trial, config=config.adapt, shared=shared), {"cpu": 1}),
         param_space=search_space(config.space),
-        tune_config=tune.TuneConfig(search_alg=OptunaSearch(metric="objective", mode="max", seed=config.search_seed),
-                                    num_samples=config.trials, max_concurrent_trials=concurrent),
+        tune_config=tune.TuneConfig(search_alg=search, num_samples=config.trials + inside,
+                                    max_concurrent_trials=concurrent),
         run_config=tune.RunConfig(name="retuner", storage_path=storage or str((out_dir / "tune").resolve()),
                                   verbose=0))
     grid = tuner.fit()
@@ -138,12 +143,14 @@ def run(config: SweepConfig, out_dir: Path, workers: int = 0, cache: Path | None
         trials.append({"params": {k: result.config[k] for k in config.space},
                        **json.loads(result.metrics["result"])})
     trials.sort(key=lambda t: -t["objective"])
-    baseline = trial_result(config.adapt, {}, shared)  # the retuner's defaults, on the same seeds
+    found = [t for t in trials if t["params"] == defaults]
+    baseline = found[0] if found else {"params": defaults, **trial_result(config.adapt, {}, shared)}
+    trials = [t for t in trials if t is not baseline]
     summary = {"wall_s": round(time.perf_counter() - start, 1), "seeds": list(config.adapt.seeds),
                "profiles": list(config.adapt.profiles), "space": {k: list(v) for k, v in config.space.items()},
                "search": f"Optuna TPE (seed {config.search_seed}) in Ray Tune", "concurrent": concurrent,
                "episodes_before": config.adapt.episodes_before, "episodes_after": config.adapt.episodes_after,
-               "defaults": {"params": {k: getattr(config.adapt.retuner, k) for k in config.space}, **baseline},
+               "defaults": baseline,
                "best": trials[0], "trials": trials}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
