@@ -145,16 +145,12 @@ def _run_chunk(fn: Callable[[T], R], chunk: list[T]) -> list[R]:
     return [fn(item) for item in chunk]
 
 
-_remote_chunk: Any = None
-
-
 def _ray_map(fn: Callable[[T], R], items: list[T], workers: int, chunksize: int, bar: Any) -> list[R]:
     """Ray tasks of ``chunksize`` items, at most ``workers`` in flight (0 = the cluster's CPUs)."""
     import ray
 
-    global _remote_chunk
-    if _remote_chunk is None:
-        _remote_chunk = ray.remote(num_cpus=1)(_run_chunk)  # retried if a worker dies: jobs are pure
+    remote_chunk = ray.remote(num_cpus=1)(_run_chunk)  # per batch: valid in this Ray session; retried if a worker
+    # dies (jobs are pure)
     chunks = [items[i:i + chunksize] for i in range(0, len(items), chunksize)]
     limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     results: list[list[R] | None] = [None] * len(chunks)
@@ -163,7 +159,7 @@ def _ray_map(fn: Callable[[T], R], items: list[T], workers: int, chunksize: int,
     submitted = 0
     while submitted < len(chunks) or pending:
         while submitted < len(chunks) and len(pending) < limit:
-            pending[_remote_chunk.remote(fn_ref, chunks[submitted])] = submitted
+            pending[remote_chunk.remote(fn_ref, chunks[submitted])] = submitted
             submitted += 1
         done, _ = ray.wait(list(pending), num_returns=1)
         for ref in done:
