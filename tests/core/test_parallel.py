@@ -29,8 +29,8 @@ def test_a_spawned_pool_gives_the_same_results():
     assert parallel_map(pid_and_square, [4, 5], workers=2, start="spawn")[1][1] == 25
 
 
-@pytest.mark.parametrize(("kwargs", "problem"), [({"kind": "dask"}, "unknown backend 'dask'"),
-                                                  ({"kind": "local", "address": "h:1"}, "needs the ray backend")])
+@pytest.mark.parametrize(("kwargs", "problem"), [
+    ({"kind": "dask"}, "unknown backend 'dask'"), ({"kind": "local", "address": "h:1"}, "--ray-address needs")])
 def test_a_bad_backend_is_refused_with_its_reason(kwargs, problem):
     with pytest.raises(ValueError, match=problem):
         Backend(**kwargs)
@@ -38,12 +38,19 @@ def test_a_bad_backend_is_refused_with_its_reason(kwargs, problem):
 
 @pytest.mark.parametrize("address", ["nonsense", "host:port", "ray://:10001"])
 def test_an_address_that_is_not_host_port_is_refused_before_any_connection(address):
-    with pytest.raises(BackendUnavailableError, match="not host:port"), using(Backend("ray", address)):
-        pass
-    assert current() == Backend()  # the local backend is back
+    with using(Backend(num_cpus=3)):
+        with pytest.raises(BackendUnavailableError, match="not host:port"), using(Backend("ray", address)):
+            pass
+        assert current() == Backend(num_cpus=3)  # the enclosing backend, untouched
 
 
 def test_the_backend_is_restored_when_the_body_fails():
-    with pytest.raises(RuntimeError, match="boom"), using(Backend()):
+    with pytest.raises(RuntimeError, match="boom"), using(Backend(num_cpus=3)):
+        assert current() == Backend(num_cpus=3)
         raise RuntimeError("boom")
-    assert current().kind == "local"
+    assert current() == Backend()
+
+
+def test_a_negative_worker_count_is_refused():
+    with pytest.raises(ValueError, match="workers must be >= 0"):
+        parallel_map(pid_and_square, [1], workers=-1)

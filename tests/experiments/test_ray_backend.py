@@ -39,13 +39,14 @@ def ray_head():
     temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's socket paths must fit 107 bytes
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     start = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
+                              f"--ray-client-server-port={free_port()}", f"--dashboard-agent-listen-port={free_port()}",
                               "--num-cpus=2", "--include-dashboard=false", "--disable-usage-stats",
                               f"--temp-dir={temp}"], env=env, start_new_session=True,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         out, _ = start.communicate(timeout=120)
         assert start.returncode == 0, f"ray start failed:\n{out}"
-        yield f"127.0.0.1:{port}"
+        yield f"127.0.0.1:{port}", start.pid
     finally:
         _stop_group(start.pid)
         shutil.rmtree(temp, ignore_errors=True)
@@ -76,11 +77,30 @@ def without_timings(value):
     return value
 
 
-def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+def run_cli(*args: str, timeout: float = 400) -> subprocess.CompletedProcess:
     return subprocess.run([str(BIN / "hopper"), *args], capture_output=True, text=True, timeout=timeout,
                           env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
 
 
+GROUPS_ON_RAY = """
+import json, os, sys
+from hopper_core.task.parallel import Backend, parallel_map, using
+from hopper_experiments.experiment_cli import SHIPPED
+with using(Backend("ray", sys.argv[1], ship=SHIPPED)):
+    print(json.dumps({"driver": os.getpgid(0), "tasks": parallel_map(os.getpgid, [0, 0, 0, 0], workers=2)}))
+"""
+
+
+def test_a_batch_on_the_ray_backend_runs_in_the_heads_processes(ray_head):
+    address, head_group = ray_head  # a process of its own: this one keeps forking local pools after
+    done = subprocess.run([sys.executable, "-c", GROUPS_ON_RAY, address], capture_output=True, text=True,
+                          timeout=300, env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
+    assert done.returncode == 0, done.stderr[-3000:]
+    groups = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(groups["tasks"]) == {head_group} != {groups["driver"]}  # Ray's workers, started by the head
+
+
+@pytest.mark.timeout(1200)  # two runs of the command, the first test also waits for the head
 @pytest.mark.parametrize(("verb", "summary", "extra"), [
     ("reproduce", "summary.json", ("--no-cache",)),
     ("adapt", "summary.json", ("--no-cache",)),
@@ -89,7 +109,7 @@ def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 ])
 def test_a_small_run_gives_the_same_summary_on_ray_as_on_the_local_pool(ray_head, tmp_path, verb, summary, extra):
     outs = {}
-    for backend, options in (("local", ()), ("ray", ("--backend", "ray", "--ray-address", ray_head))):
+    for backend, options in (("local", ()), ("ray", ("--backend", "ray", "--ray-address", ray_head[0]))):
         out = tmp_path / backend
         cache = () if extra else ("--cache", str(tmp_path / f"cache-{backend}"))  # a cold cache each
         done = run_cli(verb, "--quick", "--workers", "2", "--out", str(out), *extra, *cache, *options)

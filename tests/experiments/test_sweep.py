@@ -14,11 +14,11 @@ import pytest
 from hopper_experiments.adapt import adaptation_runs
 from hopper_experiments.sweep import SPACE, SweepConfig, parse_space, trial_result
 
-pytest.importorskip("ray")
 BIN = Path(sys.executable).parent
 
 
 def test_a_small_sweep_runs_its_trials_on_ray_and_each_trial_is_the_retuner_with_its_settings(tmp_path):
+    pytest.importorskip("ray")
     done = subprocess.run([str(BIN / "hopper"), "sweep", "--quick", "--workers", "2", "--no-cache",
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=600,
                           env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
@@ -60,6 +60,7 @@ def test_the_search_space_items_parse_to_ranges():
 
 
 def test_a_bad_param_on_the_command_line_is_a_usage_error(tmp_path):
+    pytest.importorskip("ray")
     done = subprocess.run([str(BIN / "hopper"), "sweep", "--quick", "--param", "beta=2:1", "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "LOW < HIGH" in done.stderr and not (tmp_path / "sweep.json").exists()

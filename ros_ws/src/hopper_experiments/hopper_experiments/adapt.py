@@ -87,27 +87,33 @@ def _call(job: tuple[Callable[..., Any], tuple]) -> Any:
     return fn(*args)
 
 
-def store(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` whole or not at all (a temporary file renamed over it)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+def keep(path: Path | None, value: Any) -> Any:
+    """``value`` read back through JSON (a fresh value reads as a cached one), written whole or not at all to
+    ``path`` (a temporary file renamed over it; None: not kept)."""
+    text = json.dumps(value)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    return json.loads(text)
+
+
+def cached_value(path: Path | None, make: Callable[[], Any]) -> Any:
+    """``make()`` (JSON-able), from ``path`` if it was kept there before."""
+    return json.loads(path.read_text()) if path is not None and path.is_file() else keep(path, make())
 
 
 def cached_calls(cache: Path | None, calls: list[tuple[str, dict[str, Any] | None, Callable[..., Any], tuple]],
                  workers: int) -> list[Any]:
     """``fn(*args)`` (JSON-able) of each ``(kind, key, fn, args)``: from the cache where the same settings and
     simulation code made it, the rest in one batch on the current backend, stored by this process (the driver:
-    workers need no shared file system). Fresh values pass through JSON too, so a cached run reads alike."""
+    workers need no shared file system)."""
     paths = [cache_file(cache, kind, key) for kind, key, _, _ in calls]
     values = [json.loads(p.read_text()) if p is not None and p.is_file() else None for p in paths]
     todo = [i for i, v in enumerate(values) if v is None]
     for i, value in zip(todo, parallel_map(_call, [calls[i][2:] for i in todo], workers), strict=True):
-        text = json.dumps(value)
-        values[i] = json.loads(text)
-        if paths[i] is not None:
-            store(paths[i], text)
+        values[i] = keep(paths[i], value)
     return values
 
 
@@ -131,6 +137,7 @@ def sweep(candidates: tuple[Gains, ...], starts: list, profile: WearProfile) -> 
 
 
 def mean_return(gains: Gains, starts: list, profile: WearProfile) -> float:
+    """The mean return of fixed gains over these starts of this robot."""
     return float(np.mean(returns_of(FixedGainsPolicy(gains), starts, 0, profile)))
 
 
@@ -162,6 +169,7 @@ def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_onl
 
 
 def prior_key(config: AdaptConfig, seed: int) -> dict[str, Any]:
+    """What a seed's prior sweep depends on (its cache key, with the simulation code)."""
     return {"seed": seed, "prior_episodes": config.prior_episodes,
             "candidates": [g.as_dict() for g in config.candidates]}
 
@@ -174,14 +182,8 @@ def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
     for name in config.profiles:
         key = {"wear": PROFILES[name].changes(), "episodes": config.retune_episodes,
                "candidates": [g.as_dict() for g in config.candidates]}
-        path = cache_file(cache, "choice", key)
-        if path is not None and path.is_file():
-            means = json.loads(path.read_text())
-        else:  # one job per candidate; the list of means is kept as one entry
-            means = parallel_map(_call, [(mean_return, (g, starts, PROFILES[name])) for g in config.candidates],
-                                 workers)
-            if path is not None:
-                store(path, json.dumps(means))
+        means = cached_value(cache_file(cache, "choice", key), lambda name=name: parallel_map(  # a job per candidate
+            _call, [(mean_return, (g, starts, PROFILES[name])) for g in config.candidates], workers))
         best = config.candidates[int(np.argmax(means))]  # the first of equal means, as max() over the candidates
         out[name] = (best, means)
     return out

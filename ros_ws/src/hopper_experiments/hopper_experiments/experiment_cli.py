@@ -7,7 +7,6 @@ and worker processes; one place keeps those options spelled, checked and reporte
 from __future__ import annotations
 
 import argparse
-import importlib.util
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -58,11 +57,12 @@ def add_backend_options(parser: argparse.ArgumentParser) -> None:
 @contextmanager
 def on_backend(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[Backend]:
     """Run the body on the backend the options name; a missing Ray or an unreachable cluster is a usage error."""
-    if args.ray_address and args.backend != "ray":
-        parser.error("--ray-address needs --backend ray")
-    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
-        parser.error("--backend ray needs Ray: pip install 'hopper_experiments[ray]'")
-    backend = Backend(args.backend, args.ray_address, num_cpus=max(args.workers, 0), ship=SHIPPED)
+    if args.workers < 0:
+        parser.error("--workers must be >= 0 (0 = every CPU)")
+    try:
+        backend = Backend(args.backend, args.ray_address, num_cpus=args.workers, ship=SHIPPED)
+    except ValueError as error:
+        parser.error(str(error))
     try:
         with using(backend):
             yield backend

@@ -140,6 +140,7 @@ class Runner:
             label = f"{scenario.name}: {todo[0][1][0]} episodes"
             for (_, job), outcome in zip(todo, parallel_map(_job, todo, self.workers, progress=label), strict=True):
                 store[keys[jobs.index(job)]] = outcome
+            _close_worker_sim()  # a batch run here (one job, or one worker) opened it: a later fork must not inherit it
             if path is not None:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps(store))
@@ -147,6 +148,13 @@ class Runner:
 
 
 _worker_sim: HopperSim | None = None
+
+
+def _close_worker_sim() -> None:
+    global _worker_sim
+    if _worker_sim is not None:
+        _worker_sim.close()
+        _worker_sim = None
 
 
 def _job(args: tuple[Scenario, tuple]) -> list:

@@ -7,7 +7,7 @@ gains' over all episodes, before the wear (exploration's price) and after it (th
 
 The sweep tunes on its own seeds (100, 101, ...), never on ``hopper adapt``'s (0 .. 4), so a setting it picks is
 then measured on starts it has not seen. What every trial shares (the prior sweeps, the retune's choice, the
-fixed gains' runs) runs once, first, as one batch on the same Ray instance and is handed to the trials through
+fixed gains' runs) runs once, first, in a few batches on the same Ray instance and is handed to the trials through
 Ray's object store; each trial needs one CPU. The retuner's defaults are one more trial, run first (when the
 space holds them), so the table shows what the sweep found against them on the same seeds. Runs are repeatable
 with one trial at a time (``--concurrent 1``): with more, Optuna's suggestions depend on the order trials finish in.

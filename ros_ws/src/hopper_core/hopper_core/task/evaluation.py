@@ -7,7 +7,6 @@ policy, same conditions, same numbers, bit for bit.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -17,7 +16,7 @@ from hopper_core.control.policy import GainsPolicy
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.simulator import Simulator
 from hopper_core.task.episode import EpisodeConfig, EpisodeResult, run_episode
-from hopper_core.task.parallel import current, parallel_map, progress_bar
+from hopper_core.task.parallel import current, parallel_map, progress_bar, width
 
 
 @dataclass(frozen=True)
@@ -65,23 +64,25 @@ def run_jobs(jobs: Sequence[Job], config: EpisodeConfig | None = None, workers: 
     """Run the episodes, in order or over ``workers`` (0 = every CPU) of the current backend
     (:mod:`hopper_core.task.parallel`); results in job order. With ``progress`` (a label), a progress bar."""
     config = config if config is not None else EpisodeConfig()
-    if current().kind == "local" and (workers == 1 or len(jobs) <= 1):
+    at_once = width(workers)
+    if current().kind == "local" and (at_once <= 1 or len(jobs) <= 1):
         from hopper_core.robot.sim import HopperSim
 
         bar = progress_bar(len(jobs), progress)
-        with HopperSim(config.robot) as sim:
-            results = []
-            for job in jobs:
-                index, ic, policy = job[:3]
-                own = job[3] if len(job) > 3 else config
-                results.append(run_episode(ic, policy, own, sim=sim, episode=index))
-                bar.update(1)
-        bar.close()
+        try:
+            with HopperSim(config.robot) as sim:
+                results = []
+                for job in jobs:
+                    index, ic, policy = job[:3]
+                    own = job[3] if len(job) > 3 else config
+                    results.append(run_episode(ic, policy, own, sim=sim, episode=index))
+                    bar.update(1)
+        finally:
+            bar.close()
         return results
     # fork: workers need no __main__ guard in the caller; each opens its own DIRECT PyBullet world
-    width = workers or os.cpu_count() or 1
-    chunk = max(1, min(8, len(jobs) // (4 * width)))
-    return parallel_map(_episode_job, [(job, config) for job in jobs], workers, chunksize=chunk, progress=progress)
+    chunk = max(1, min(8, len(jobs) // (4 * at_once)))
+    return parallel_map(_episode_job, [(job, config) for job in jobs], at_once, chunksize=chunk, progress=progress)
 
 
 def run_episodes(

@@ -43,7 +43,7 @@ class Backend:
         if self.kind not in BACKENDS:
             raise ValueError(f"unknown backend {self.kind!r}; the backends are {', '.join(BACKENDS)}")
         if self.address is not None and self.kind != "ray":
-            raise ValueError("a Ray address needs the ray backend (--backend ray)")
+            raise ValueError("--ray-address needs --backend ray")
 
 
 class BackendUnavailableError(RuntimeError):
@@ -76,6 +76,19 @@ def using(backend: Backend) -> Iterator[Backend]:
             ray.shutdown()
 
 
+def width(workers: int = 0) -> int:
+    """How many jobs run at once for ``workers`` (0 = every CPU: this machine's, or the Ray cluster's)."""
+    if workers < 0:
+        raise ValueError(f"workers must be >= 0 (0 = every CPU), got {workers}")
+    if workers:
+        return workers
+    if _current.kind == "ray":
+        import ray
+
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+    return os.cpu_count() or 1
+
+
 def parallel_map(fn: Callable[[T], R], items: Sequence[T], workers: int = 0, *, chunksize: int = 1,
                  start: Literal["fork", "spawn"] = "fork", progress: str | None = None) -> list[R]:
     """``[fn(x) for x in items]`` over ``workers`` at once (0 = every CPU of the backend), in item order.
@@ -85,11 +98,11 @@ def parallel_map(fn: Callable[[T], R], items: Sequence[T], workers: int = 0, *, 
     items, one CPU each. With ``progress`` (a label) a progress bar goes to stderr.
     """
     items = list(items)
+    workers = width(workers)
     bar = progress_bar(len(items), progress)
     try:
         if _current.kind == "ray":
             return _ray_map(fn, items, workers, chunksize, bar)
-        workers = workers or os.cpu_count() or 1
         if workers <= 1 or len(items) <= 1:
             out = []
             for item in items:
@@ -109,6 +122,8 @@ def parallel_map(fn: Callable[[T], R], items: Sequence[T], workers: int = 0, *, 
 
 def _connect_ray(backend: Backend) -> bool:
     """Connect to the cluster at ``backend.address`` or start a local one; True if this call started Ray."""
+    if backend.address is not None:
+        _check_reachable(backend.address)  # ray.init waits for an absent cluster without end
     try:
         import ray
     except ImportError as error:
@@ -116,14 +131,15 @@ def _connect_ray(backend: Backend) -> bool:
     if ray.is_initialized():
         return False
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    if backend.address is None:  # a local instance for this run, stopped when :func:`using` ends
-        ray.init(num_cpus=backend.num_cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+    if backend.address is None:  # a new local instance for this run (never one RAY_ADDRESS or `ray start` left)
+        ray.init(address="local", num_cpus=backend.num_cpus or os.cpu_count(), include_dashboard=False,
+                 log_to_driver=False)
     else:  # a running cluster: the project's packages travel with the job, no shared file system needed
-        _check_reachable(backend.address)  # ray.init waits for an absent cluster without end
         modules = [importlib.import_module(name) for name in backend.ship]
         try:
             ray.init(address=backend.address, log_to_driver=False, runtime_env={"py_modules": modules})
-        except (ConnectionError, ValueError) as error:  # ValueError: an address Ray cannot parse
+        except (ConnectionError, ValueError, RuntimeError, TimeoutError) as error:  # not a Ray head, or another
+            # Ray version; ValueError: an address Ray cannot parse
             raise BackendUnavailableError(f"no Ray cluster answers at {backend.address!r}: {error}") from error
     return True
 
@@ -146,26 +162,29 @@ def _run_chunk(fn: Callable[[T], R], chunk: list[T]) -> list[R]:
 
 
 def _ray_map(fn: Callable[[T], R], items: list[T], workers: int, chunksize: int, bar: Any) -> list[R]:
-    """Ray tasks of ``chunksize`` items, at most ``workers`` in flight (0 = the cluster's CPUs)."""
+    """Ray tasks of ``chunksize`` items, at most ``workers`` in flight; the rest cancelled if one fails."""
     import ray
 
     remote_chunk = ray.remote(num_cpus=1)(_run_chunk)  # per batch: valid in this Ray session; retried if a worker
     # dies (jobs are pure)
     chunks = [items[i:i + chunksize] for i in range(0, len(items), chunksize)]
-    limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     results: list[list[R] | None] = [None] * len(chunks)
     pending: dict[Any, int] = {}
     fn_ref = ray.put(fn)  # pickled once per batch, not once per task
     submitted = 0
-    while submitted < len(chunks) or pending:
-        while submitted < len(chunks) and len(pending) < limit:
-            pending[remote_chunk.remote(fn_ref, chunks[submitted])] = submitted
-            submitted += 1
-        done, _ = ray.wait(list(pending), num_returns=1)
-        for ref in done:
-            k = pending.pop(ref)
-            results[k] = ray.get(ref)
-            bar.update(len(chunks[k]))
+    try:
+        while submitted < len(chunks) or pending:
+            while submitted < len(chunks) and len(pending) < workers:
+                pending[remote_chunk.remote(fn_ref, chunks[submitted])] = submitted
+                submitted += 1
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                k = pending.pop(ref)
+                results[k] = ray.get(ref)
+                bar.update(len(chunks[k]))
+    finally:  # a failed task or Ctrl-C: the batch's other tasks stop too, on a cluster this run did not start
+        for ref in pending:
+            ray.cancel(ref)
     return [r for chunk in results for r in chunk]  # type: ignore[union-attr]
 
 
