@@ -119,10 +119,11 @@ def main() -> int:
     unknown = [n for n in args.scenarios.split(",") if n not in headroom]
     if unknown:
         parser.error(f"unknown scenario {unknown[0]!r}; the headroom has {', '.join(headroom)}")
-    results = {name: probe(name, headroom[name], args.train, args.validation, args.heldout)
-               for name in args.scenarios.split(",")}
+    results: dict[str, dict] = {}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"scenarios": results}, indent=1, allow_nan=False) + "\n")
+    for name in args.scenarios.split(","):  # written after each scenario: a stopped run keeps what it measured
+        results[name] = probe(name, headroom[name], args.train, args.validation, args.heldout)
+        args.out.write_text(json.dumps({"scenarios": results}, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 
