@@ -31,6 +31,9 @@ RUN apt-get update \
 #   backports.zstd, ruamel.yaml
 #                         test and lint tools (rosbags, with what only it needs, reads bags in a test): this image
 #                         runs the graph, not the test suite.
+#   ray, optuna and what only they need (pandas, pyarrow, pydantic, SQLAlchemy, requests, ...)
+#                         the optional Ray extra (experiments on a cluster, docs/distributed.md): this image runs
+#                         the graph; ray needs a newer packaging than apt's.
 # Everything else (pybullet, scikit-learn, scipy, matplotlib, cma, gymnasium, tqdm, mcap, ...) is installed at
 # its locked version with --no-deps (the lock is complete; tests/test_launch_file.py checks that every kept
 # package's requirements are kept or come from apt) and --ignore-installed (pip never removes apt's files; a
@@ -39,7 +42,7 @@ RUN apt-get update \
 # a venv, because colcon-built executables start with #!/usr/bin/python3, which would not see a venv's packages;
 # in a single-purpose image the apt packages that ROS relies on stay untouched, as listed above.
 COPY requirements.txt /tmp/requirements.txt
-RUN grep -v -i -E '^(ros-|numpy==|pyyaml==|setuptools==|wheel==|colcon-|catkin-pkg==|empy==|lark-parser==|argcomplete==|distlib==|docutils==|notify2==|packaging==|pyparsing==|python-dateutil==|pytest|coverage==|hypothesis==|iniconfig==|pluggy==|pygments==|sortedcontainers==|ruff==|rosbags==|apsw==|backports\.zstd==|ruamel\.yaml==)' \
+RUN grep -v -i -E '^(ros-|numpy==|pyyaml==|setuptools==|wheel==|colcon-|catkin-pkg==|empy==|lark-parser==|argcomplete==|distlib==|docutils==|notify2==|packaging==|pyparsing==|python-dateutil==|pytest|coverage==|hypothesis==|iniconfig==|pluggy==|pygments==|sortedcontainers==|ruff==|rosbags==|apsw==|backports\.zstd==|ruamel\.yaml==|ray==|optuna==|alembic==|annotated-types==|attrs==|certifi==|charset-normalizer==|click==|colorlog==|filelock==|fsspec==|idna==|jsonschema==|jsonschema-specifications==|mako==|markupsafe==|msgpack==|pandas==|protobuf==|pyarrow==|pydantic==|pydantic_core==|referencing==|requests==|rpds-py==|sqlalchemy==|tensorboardx==|typing-inspection==|urllib3==)' \
         /tmp/requirements.txt > /tmp/requirements.docker.txt \
     && pip install --break-system-packages --no-cache-dir --no-deps --ignore-installed -r /tmp/requirements.docker.txt
 

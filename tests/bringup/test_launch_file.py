@@ -208,7 +208,8 @@ def test_the_docker_requirements_leave_ros_and_the_apt_python_to_apt():
     assert set(RUNTIME) <= kept, "a package the graph imports is filtered out"
     # every top-level requirement left out is ROS, left to apt, or a build/test/lint tool
     top_level = _names((REPO / "requirements.in").read_text().splitlines())
-    tools = {"wheel", "colcon-common-extensions", "pytest", "pytest-timeout", "hypothesis", "ruff", "rosbags"}
+    tools = {"wheel", "colcon-common-extensions", "pytest", "pytest-timeout", "hypothesis", "ruff", "rosbags",
+             "ray", "optuna"}  # and the optional Ray extra
     assert {n for n in top_level - kept if not n.startswith("ros-")} <= set(APT_PYTHON) | tools
     # the apt packages named in the Dockerfile are the ones left to apt
     runs = " ".join(args for instr, args in _dockerfile() if instr == "RUN")
