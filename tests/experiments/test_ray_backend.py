@@ -87,17 +87,17 @@ import json, os, sys
 from hopper_core.task.parallel import Backend, parallel_map, using
 from hopper_experiments.experiment_cli import SHIPPED
 with using(Backend("ray", sys.argv[1], ship=SHIPPED)):
-    print(json.dumps({"driver": os.getpgid(0), "tasks": parallel_map(os.getpgid, [0, 0, 0, 0], workers=2)}))
+    print(json.dumps({"driver": os.getsid(0), "tasks": parallel_map(os.getsid, [0, 0, 0, 0], workers=2)}))
 """
 
 
 def test_a_batch_on_the_ray_backend_runs_in_the_heads_processes(ray_head):
-    address, head_group = ray_head  # a process of its own: this one keeps forking local pools after
+    address, head_session = ray_head  # a process of its own: this one keeps forking local pools after
     done = subprocess.run([sys.executable, "-c", GROUPS_ON_RAY, address], capture_output=True, text=True,
                           timeout=300, env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
     assert done.returncode == 0, done.stderr[-3000:]
     groups = json.loads(done.stdout.strip().splitlines()[-1])
-    assert set(groups["tasks"]) == {head_group} != {groups["driver"]}  # Ray's workers, started by the head
+    assert set(groups["tasks"]) == {head_session} != {groups["driver"]}  # in the session of the head this test started
 
 
 @pytest.mark.timeout(1200)  # two runs of the command, the first test also waits for the head
