@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear headroom learn adapt lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom learn imitate adapt lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -50,6 +50,14 @@ headroom: $(STAMP)
 # Learned schedules on the scenarios against the best fixed gains and the oracle: results/scenarios/learning.json.
 learn: $(STAMP)
 	$(VENV)/bin/hopper learn --out results/scenarios
+
+# The per-bound oracle imitated, 5 training seeds (issue 13's target 1): its entries of learning.json, the terrain
+# schedule shipped for policy:=schedule. The oracle's episodes are kept in results/cache/learn (most of the cost).
+# About 30 min per scenario here from an empty cache; IMITATE_SCENARIOS=speed,push,terrain,payload,ground for all.
+IMITATE_SCENARIOS ?= terrain
+imitate: $(STAMP)
+	$(VENV)/bin/hopper learn --learner imitation --scenarios $(IMITATE_SCENARIOS) --out results/scenarios \
+		--save-schedules ros_ws/src/hopper_bringup/hopper_bringup/schedules
 
 # Retuning under wear by GP-UCB over episodes, against the unchanged gains and the best retune: results/adaptation/.
 adapt: $(STAMP)

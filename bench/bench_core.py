@@ -109,20 +109,23 @@ def timed_ms(calls) -> tuple[float, float]:
     return 1e3 * statistics.median(times), 1e3 * statistics.quantiles(times, n=100)[98]
 
 
-def schedule_latency_ms(decisions: int = 2000, seed: int = 0) -> tuple[float, float, int]:
-    """One decision of the shipped tree-FQI schedule (features, Q of every candidate, the choice over the
-    baseline): median, p99 and the candidates."""
+SCHEDULES = REPO_ROOT / "ros_ws/src/hopper_bringup/hopper_bringup/schedules"
+
+
+def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.npz") -> tuple[float, float, int]:
+    """One decision of a shipped schedule (the tree-FQI demo's: features, Q of every candidate, the choice over the
+    baseline; an imitation's: features, the forest's gains): median, p99 and the candidates (0: none)."""
     import numpy as np
 
     from hopper_core.learning.fqi import load_schedule
 
-    policy = load_schedule(REPO_ROOT / "ros_ws/src/hopper_bringup/hopper_bringup/schedules/demo.npz")
+    policy = load_schedule(SCHEDULES / name)
     rng = np.random.default_rng(seed)
     states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(decisions, 6))
     commands = rng.uniform(0.0, 1.2, size=(decisions, 2))
     median, p99 = timed_ms([lambda s=s, c=c: policy.choose_at(s, 1, (c[0], c[1]))
                             for s, c in zip(states, commands, strict=True)])
-    return median, p99, len(policy.q.candidates)
+    return median, p99, len(policy.q.candidates) if hasattr(policy, "q") else 0
 
 
 def retune_latency_ms(episodes: int = 200, seed: int = 0) -> tuple[float, float]:
@@ -163,6 +166,7 @@ def main() -> int:
     raw, loop = statistics.median(raws), statistics.median(loops)
     decision_median, decision_p99, n_candidates = decision_latency_ms()
     schedule_median, schedule_p99, schedule_candidates = schedule_latency_ms()
+    imitation_median, imitation_p99, _ = schedule_latency_ms(name="terrain-imitation.npz")
     retune_median, retune_p99 = retune_latency_ms()
     rt, frac = loop / config.robot.physics_rate_hz, loop / raw
     results = {
@@ -173,6 +177,7 @@ def main() -> int:
         "decision_candidates": n_candidates,
         "schedule_decision_median_ms": schedule_median, "schedule_decision_p99_ms": schedule_p99,
         "schedule_candidates": schedule_candidates,
+        "imitation_decision_median_ms": imitation_median, "imitation_decision_p99_ms": imitation_p99,
         "retune_update_median_ms": retune_median, "retune_update_p99_ms": retune_p99,
         "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
         "python": platform.python_version(), "pybullet_version": pybullet_version,
@@ -195,6 +200,8 @@ def main() -> int:
           f"p99 {decision_p99:.3f} ms  target p99 <= 1 ms  {verdict[decision_p99 <= 1.0]}")
     print(f"  tree-FQI schedule decision, {schedule_candidates} candidates: median {schedule_median:.3f} ms, "
           f"p99 {schedule_p99:.3f} ms  target p99 <= 1 ms  {verdict[schedule_p99 <= 1.0]}")
+    print(f"  imitation schedule decision (terrain): median {imitation_median:.3f} ms, "
+          f"p99 {imitation_p99:.3f} ms  target p99 <= 1 ms  {verdict[imitation_p99 <= 1.0]}")
     print(f"  episode retuner (GP-UCB), its step between episodes: median {retune_median:.3f} ms, "
           f"p99 {retune_p99:.3f} ms (per bound: a lookup)")
     print(f"  written to {args.output}")

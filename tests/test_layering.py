@@ -63,7 +63,8 @@ def test_a_node_imports_only_what_it_runs(module):
 
 
 def test_the_learners_and_the_controller_run_without_pybullet():
-    for module in ("hopper_core.learning.online", "hopper_core.learning.batch", "hopper_core.control.controller"):
+    for module in ("hopper_core.learning.online", "hopper_core.learning.batch", "hopper_core.learning.fqi",
+                   "hopper_core.learning.imitation", "hopper_core.learning.retune", "hopper_core.control.controller"):
         assert "pybullet" not in modules_after_import(module), module
 
 

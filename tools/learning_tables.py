@@ -31,6 +31,29 @@ def learning_table() -> str:
     return "\n".join(rows) + f"\n\nWall time {learning['wall_s'] / 60:.1f} min."
 
 
+def imitation_table() -> str:
+    learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
+    headroom = json.loads((ROOT / "results/scenarios/headroom.json").read_text())["scenarios"]
+    rows = ["| scenario | best fixed (falls of 300) | imitation, 5 seeds (falls per seed) "
+            "| imitation minus best fixed, paired | oracle's gap | captured (on the oracle's 60) "
+            "| per seed | shrinks chosen | budget, episodes (oracle's) |",
+            "|---|---:|---:|---:|---:|---:|---|---|---:|"]
+    for name, r in learning["scenarios"].items():
+        if "imitation" not in r["learners"]:
+            continue
+        f = r["learners"]["imitation"]
+        shrinks = ", ".join(f"{c['shrink']:g}" for c in f["per_seed_choice"])
+        per_seed = ", ".join(f"{d:+.1f}" for d in f["per_seed_diff"])
+        gap = headroom[name]["diff_oracle_per_bound_vs_best_fixed"]
+        rows.append(f"| {name} | {f['atr_best_fixed']:.1f} ({f['falls_best_fixed']}) "
+                    f"| {f['atr']:.1f} ({f['falls']:.1f}) "
+                    f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
+                    f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
+                    f"| {f['captured_fraction']:.2f} ({f['captured_fraction_on_oracle_subset']:.2f}) | {per_seed} "
+                    f"| {shrinks} | {f['training_episodes']} ({f['oracle_episodes']}) |")
+    return "\n".join(rows) + f"\n\nWall time {learning['imitation']['wall_s'] / 60:.1f} min."
+
+
 def adaptation_table() -> str:
     summary = json.loads((ROOT / "results/adaptation/summary.json").read_text())
     rows = ["| wear profile | unchanged, after (hand-tuned before) | GP-UCB after | retune after (its gains) "
@@ -52,5 +75,7 @@ def adaptation_table() -> str:
 
 if __name__ == "__main__":
     print(learning_table())
+    print()
+    print(imitation_table())
     print()
     print(adaptation_table())

@@ -1,76 +1,154 @@
-"""A probe for issue 13's target 1: a schedule that imitates the per-bound oracle, against the best fixed gains.
-
-Why: tree FQI from exploration data captured none of the oracle's gap (``make learn``). The oracle's choices carry
-what a schedule should do bound by bound; whether a causal schedule (one that sees only what a scheduler measures
-at a liftoff: the speed error, the command, the tilt and the hip angles) can follow them is the question.
+"""Variants of the oracle's imitation, compared on one training set (what chose ``hopper learn --learner
+imitation``'s design; docs/learning.md).
 
 Per scenario: the oracle of ``make headroom`` (the designed grid plus the best fixed gains, a look of 2 bounds, the
-best fixed gains after it) plays ``--train`` training-split episodes in simulation; an extra-trees regressor maps
-each decision's features to the gains it chose (scaled to [0, 1] over the safe ranges); the schedule plays the
-regressor's gains, shrunk toward the best fixed gains by a factor chosen on ``--validation`` further training
-episodes; then it and the best fixed gains play the same ``--heldout`` held-out episodes. The training data cost
-simulation only (the oracle needs the simulator as a model), like the retuner's prior sweep.
+best fixed gains after it) plays ``--train`` training-split episodes in simulation (those of training seed 0 of
+``hopper learn --learner imitation``, in its cache); a learner maps each decision's features to the gains the oracle
+chose; the schedule plays them, shrunk toward the best fixed gains by a factor chosen on ``--validation`` further
+training episodes; then it and the best fixed gains play the same ``--heldout`` held-out episodes. The training
+data cost simulation only (the oracle needs the simulator as a model), like the retuner's prior sweep.
 
-    python tools/oracle_imitation.py --scenarios speed,push,ground --out results/scenarios/imitation.json
+Learners (``--learners``, the one of best validation score is the one held out):
+
+* ``regress``: extra-trees regression of the chosen gains (scaled to [0, 1]) on FQI's 7 features (the learner of
+  ``hopper learn --learner imitation``);
+* ``regress_history``: the same with what the last bound showed (its duration, apex height, reward per step, and
+  whether there was one), which senses a context the state at a liftoff does not (a payload, a slippery patch);
+* ``classify_history``: an extra-trees classifier over the candidates on the same features, playing the most
+  probable one (no averaging between the oracle's modes);
+* with ``--dagger N``: one round of DAgger for the best of them (N more episodes played by it, unshrunk, each
+  decision labelled with the oracle's choice there).
+
+    python tools/oracle_imitation.py --scenarios terrain,payload --out results/scenarios/imitation.json
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
-from sklearn.ensemble import ExtraTreesRegressor
+from sklearn.ensemble import ExtraTreesClassifier, ExtraTreesRegressor
 
+from hopper_core.control.controller import RaibertController
 from hopper_core.control.gains import Gains, gain_bounds
-from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
+from hopper_core.control.policy import BoundRecord, FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.fqi import decision_features, unit_gains
 from hopper_core.robot.sim import HopperSim
+from hopper_core.task.episode import Episode
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
+from hopper_experiments import oracle
+from hopper_experiments.adapt import keep
 from hopper_experiments.headroom import DESIGNED_GRID
+from hopper_experiments.imitation import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data
 from hopper_experiments.learn import episodes
-from hopper_experiments.oracle import oracle_episode
+from hopper_experiments.reproduce import source_digest
 from hopper_experiments.stats import bootstrap_ci
 
-TRAIN_FROM, VALIDATION_FROM = 50_000, 60_000  # training-split indices apart from make learn's (10,000 per seed)
 SHRINKS = (0.25, 0.5, 1.0)
+LEARNERS = ("regress", "regress_history", "classify_history")
 
 _sim: HopperSim | None = None
 
 
-def oracle_decisions(job: tuple[Scenario, Gains, int]) -> tuple[np.ndarray, np.ndarray, float]:
-    """One training episode played by the oracle: each decision's features, the gains it chose, the score."""
+def history(record: BoundRecord | None) -> np.ndarray:
+    return np.array(last_bound(record))
+
+
+def candidates(best: Gains) -> tuple[Gains, ...]:
+    return tuple(dict.fromkeys((*DESIGNED_GRID, best)))
+
+
+def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[str, list]:
+    """One training episode played by ``policy``, each of its decisions labelled with the gains the oracle would
+    choose there (DAgger, Ross et al. 2011: the oracle's advice on the states the learner itself reaches)."""
     global _sim
-    scenario, best, index = job
+    scenario, best, index, policy = job
     if _sim is None:
         _sim = HopperSim()
     ic, config = scenario.episode("train", index)
-    grid = tuple(dict.fromkeys((*DESIGNED_GRID, best)))
-    result, _ = oracle_episode(_sim, ic, config, grid, 2, 8, base=best, tail=2)
-    bounds = result.bounds
-    features = decision_features(np.array([b.state for b in bounds]), np.array([b.command for b in bounds]))
-    return features, np.array([b.gains.as_array() for b in bounds]), result.score
+    run, controller, last = Episode(_sim, ic, config), RaibertController(config.controller), None
+    rows: dict[str, list] = {"state": [], "command": [], "history": [], "gains": []}
+    policy.begin_episode(index)
+    tick = run.next_tick()
+    while tick is not None:
+        if tick.closed is not None:
+            policy.end_bound(tick.closed)
+            last = tick.closed
+        if tick.decision is not None:
+            d = tick.decision
+            label = oracle.choose(_sim, oracle._State(run, controller, tick), candidates(best), 2, 8, best, 2)
+            for key, value in (("state", d.state.tolist()), ("command", list(d.command)),
+                               ("history", history(last).tolist()), ("gains", label.as_array().tolist())):
+                rows[key].append(value)
+            gains = policy.choose_at(d.state, d.bound, d.command)
+            controller.set_gains(gains)
+            run.decide(gains)
+        if tick.command is not None:
+            controller.set_speed_command(tick.command)
+        run.apply(controller.step(tick.observation)[0])
+        tick = run.next_tick()
+    return {**rows, "score": run.result().score}
+
+
+def dagger_data(scenario: Scenario, best: Gains, policy: GainsPolicy, tag: str, n: int, cache: Path
+                ) -> list[dict[str, list]]:
+    """``n`` further training episodes played by ``policy`` (fitted on the first ``tag``), labelled by the oracle."""
+    first = TRAIN_FROM + 5_000  # apart from the oracle's own episodes
+    key = json.dumps([scenario.to_dict(), best.as_array().tolist(), first, source_digest(CODE), tag], sort_keys=True)
+    path = cache / f"dagger-{scenario.name}-{hashlib.sha256(key.encode()).hexdigest()[:12]}.json"
+    kept = json.loads(path.read_text()) if path.is_file() else []
+    if len(kept) < n:
+        kept = keep(path, kept + parallel_map(labelled_decisions, [(scenario, best, first + i, policy)
+                                                                   for i in range(len(kept), n)]))
+    return kept[:n]
+
+
+def features(state: np.ndarray, command: np.ndarray, past: np.ndarray, with_history: bool) -> np.ndarray:
+    base = decision_features(state, command)
+    return np.column_stack([base, np.atleast_2d(past)]) if with_history else base
 
 
 class ImitationPolicy(GainsPolicy):
-    """The regressor's gains for the decision's features, ``shrink`` of the way from the best fixed gains."""
+    """The learner's gains for the decision's features, ``shrink`` of the way from the best fixed gains."""
 
-    def __init__(self, model: ExtraTreesRegressor, best: Gains, shrink: float) -> None:
-        self.model, self.best, self.shrink = model, best.as_array(), shrink
+    def __init__(self, model, kind: str, best: Gains, grid: np.ndarray, shrink: float) -> None:
+        self.model, self.kind, self.best, self.grid, self.shrink = model, kind, best.as_array(), grid, shrink
         self.low, self.high = gain_bounds()
+        self.last: BoundRecord | None = None
+
+    def begin_episode(self, episode: int) -> None:
+        self.last = None
+
+    def end_bound(self, record: BoundRecord) -> None:
+        self.last = record
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return self.choose_at(state, bound, (0.0, 0.0))
 
     def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        unit = self.model.predict(decision_features(state, np.array(command)))[0]
-        gains = self.best + self.shrink * (self.low + unit * (self.high - self.low) - self.best)
-        return Gains.from_array(np.clip(gains, self.low, self.high))
+        x = features(state, np.array(command), history(self.last), self.kind != "regress")
+        if self.kind.startswith("classify"):
+            target = self.grid[int(self.model.predict(x)[0])]
+        else:
+            target = self.low + self.model.predict(x)[0] * (self.high - self.low)
+        return Gains.from_array(np.clip(self.best + self.shrink * (target - self.best), self.low, self.high))
+
+
+def fit(kind: str, data: list[dict[str, list]], grid: np.ndarray):
+    x = np.vstack([features(np.array(d["state"]), np.array(d["command"]), np.array(d["history"]),
+                            kind != "regress") for d in data])
+    gains = np.vstack([np.array(d["gains"]) for d in data])
+    if kind.startswith("classify"):
+        labels = np.argmin(np.abs(gains[:, None, :] - grid[None]).sum(axis=2), axis=1)
+        return ExtraTreesClassifier(n_estimators=50, min_samples_leaf=20, random_state=0).fit(x, labels)
+    return ExtraTreesRegressor(n_estimators=50, min_samples_leaf=20, random_state=0).fit(x, unit_gains(gains))
 
 
 def scores(scenario: Scenario, split: str, indices: range, policy: GainsPolicy) -> tuple[np.ndarray, int]:
@@ -78,31 +156,54 @@ def scores(scenario: Scenario, split: str, indices: range, policy: GainsPolicy) 
     return np.array([r.score for r in results]), sum(r.fallen for r in results)
 
 
-def probe(name: str, headroom: dict, n_train: int, n_validation: int, n_heldout: int) -> dict:
+def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_validation: int, n_heldout: int,
+          cache: Path, n_dagger: int = 0) -> dict:
     start = time.perf_counter()
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
-    data = parallel_map(oracle_decisions, [(scenario, best, i) for i in range(TRAIN_FROM, TRAIN_FROM + n_train)])
-    features, targets = np.vstack([d[0] for d in data]), unit_gains(np.vstack([d[1] for d in data]))
-    model = ExtraTreesRegressor(n_estimators=50, min_samples_leaf=20, random_state=0).fit(features, targets)
+    grid = np.array([g.as_array() for g in candidates(best)])
+    data = oracle_data(scenario, best, TRAIN_FROM, n_train, cache, 0)
     validation = range(VALIDATION_FROM, VALIDATION_FROM + n_validation)
     fixed_v, _ = scores(scenario, "train", validation, FixedGainsPolicy(best))
-    by_shrink = {s: float((scores(scenario, "train", validation, ImitationPolicy(model, best, s))[0] - fixed_v).mean())
-                 for s in SHRINKS}
-    shrink = max(by_shrink, key=lambda s: (by_shrink[s], -s))  # ties: nearer the best fixed gains
+    models = {kind: fit(kind, data, grid) for kind in learners}
+
+    def validate(model: str) -> dict[str, float]:
+        kind = model.split("+")[0]
+        return {f"{model}@{s}": float((scores(scenario, "train", validation,
+                                              ImitationPolicy(models[model], kind, best, grid, s))[0] - fixed_v).mean())
+                for s in SHRINKS}
+
+    def chosen(values: dict[str, float]) -> tuple[str, float]:
+        c = max(values, key=lambda c: (values[c], -float(c.split("@")[1])))  # ties: nearer the best fixed gains
+        return c.split("@")[0], float(c.split("@")[1])
+
+    by_choice = {k: v for kind in learners for k, v in validate(kind).items()}
+    if n_dagger:  # one round of DAgger for the best of the plain imitations, played unshrunk
+        kind = chosen(by_choice)[0]
+        tag = f"{kind}-{n_train}"
+        extra = dagger_data(scenario, best, ImitationPolicy(models[kind], kind, best, grid, 1.0), tag, n_dagger,
+                            cache)
+        models[f"{kind}+dagger"] = fit(kind, data + extra, grid)
+        by_choice |= validate(f"{kind}+dagger")
+    model_name, shrink = chosen(by_choice)
+    kind = model_name.split("+")[0]
     fixed, fixed_falls = scores(scenario, "heldout", range(n_heldout), FixedGainsPolicy(best))
-    learned, falls = scores(scenario, "heldout", range(n_heldout), ImitationPolicy(model, best, shrink))
+    learned, falls = scores(scenario, "heldout", range(n_heldout),
+                            ImitationPolicy(models[model_name], kind, best, grid, shrink))
     diff = bootstrap_ci(learned - fixed)
     gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
     out = {"atr": float(learned.mean()), "falls": falls, "atr_best_fixed": float(fixed.mean()),
            "falls_best_fixed": fixed_falls, "diff_vs_best_fixed": diff.mean, "diff_vs_best_fixed_ci_low": diff.low,
            "diff_vs_best_fixed_ci_high": diff.high, "captured_fraction": diff.mean / gap, "oracle_gap": gap,
-           "shrink": shrink, "validation_diff_by_shrink": by_shrink, "oracle_training_episodes": n_train,
-           "oracle_training_score": float(np.mean([d[2] for d in data])), "decisions": len(features),
-           "validation_episodes": n_validation, "heldout_episodes": n_heldout,
+           "learner": model_name, "shrink": shrink, "dagger_episodes": n_dagger, "validation_diff": by_choice,
+           "oracle_training_episodes": n_train,
+           "oracle_training_score": float(np.mean([d["score"] for d in data])),
+           "decisions": sum(len(d["gains"]) for d in data), "validation_episodes": n_validation,
+           "heldout_episodes": n_heldout, "training_episodes": n_train + n_dagger + n_validation,
            "wall_s": round(time.perf_counter() - start, 1)}
-    print(f"{name}: imitation minus best fixed {diff.mean:+.2f} [{diff.low:+.2f}, {diff.high:+.2f}] on {n_heldout} "
-          f"held-out episodes (falls {falls} vs {fixed_falls}), {diff.mean / gap:.2f} of the oracle's {gap:.1f}; "
-          f"shrink {shrink}; {out['wall_s']:.0f} s", file=sys.stderr, flush=True)
+    print(f"{name}: {model_name} (shrink {shrink}) minus best fixed {diff.mean:+.2f} [{diff.low:+.2f}, "
+          f"{diff.high:+.2f}] "
+          f"on {n_heldout} held-out episodes (falls {falls} vs {fixed_falls}), {diff.mean / gap:.2f} of the "
+          f"oracle's {gap:.1f}; validation {by_choice}; {out['wall_s']:.0f} s", file=sys.stderr, flush=True)
     return out
 
 
@@ -110,20 +211,27 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--scenarios", default="speed,push,ground")
+    parser.add_argument("--learners", default=",".join(LEARNERS))
     parser.add_argument("--train", type=int, default=100, help="oracle episodes to imitate")
+    parser.add_argument("--dagger", type=int, default=0, help="episodes of one DAgger round (0: none)")
     parser.add_argument("--validation", type=int, default=40)
     parser.add_argument("--heldout", type=int, default=300)
+    parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios/imitation.json"))
     args = parser.parse_args()
     headroom = json.loads(args.headroom.read_text())["scenarios"]
     unknown = [n for n in args.scenarios.split(",") if n not in headroom]
     if unknown:
         parser.error(f"unknown scenario {unknown[0]!r}; the headroom has {', '.join(headroom)}")
-    results: dict[str, dict] = {}
+    learners = tuple(args.learners.split(","))
+    if bad := [k for k in learners if k not in LEARNERS]:
+        parser.error(f"unknown learner {bad[0]!r}; choose from {', '.join(LEARNERS)}")
+    previous = json.loads(args.out.read_text())["scenarios"] if args.out.is_file() else {}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for name in args.scenarios.split(","):  # written after each scenario: a stopped run keeps what it measured
-        results[name] = probe(name, headroom[name], args.train, args.validation, args.heldout)
-        args.out.write_text(json.dumps({"scenarios": results}, indent=1, allow_nan=False) + "\n")
+        previous[name] = probe(name, headroom[name], learners, args.train, args.validation, args.heldout,
+                               args.cache, args.dagger)
+        args.out.write_text(json.dumps({"scenarios": previous}, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from hopper_core.control.gains import HAND_TUNED
 from hopper_core.learning.fqi import load_schedule
 from hopper_experiments.learn import LearnConfig, run
@@ -23,3 +25,49 @@ def test_a_quick_learning_run_writes_what_a_reader_expects(tmp_path):
     assert [c["margin"] in (0.0, 3.0) for c in r["per_seed_choice"]] == [True]  # chosen on validation episodes
     schedule = load_schedule(tmp_path / "schedules" / "speed.npz")  # what the scheduler node loads
     assert schedule.margin == r["per_seed_choice"][0]["margin"]
+
+
+def test_a_quick_imitation_run_adds_its_learner_keeps_the_other_and_reuses_the_oracle_s_episodes(tmp_path):
+    from hopper_core.learning.imitation import ImitationSchedule
+    from hopper_experiments.imitation import ImitationConfig
+
+    headroom = tmp_path / "headroom.json"
+    headroom.write_text(json.dumps({"scenarios": {"speed": {"best_fixed_gains": HAND_TUNED.as_dict(),
+                                                            "diff_oracle_per_bound_vs_best_fixed": 10.0,
+                                                            "n_heldout": 4, "n_oracle": 2}}}))
+    out = tmp_path / "out"
+    out.mkdir()
+    earlier = {"n_seeds": 5, "scenarios": {"speed": {"learners": {"tree_fqi": {"atr": 1.5}}}}}
+    (out / "learning.json").write_text(json.dumps(earlier))
+    config, cache = ImitationConfig.quick(), tmp_path / "cache"
+    summary = run(config, headroom, out, workers=2, schedules=tmp_path / "schedules", cache=cache)
+    on_disk = json.loads((out / "learning.json").read_text())
+    assert on_disk == json.loads(json.dumps(summary)) and on_disk["n_seeds"] == 5  # tree FQI's, kept
+    assert on_disk["scenarios"]["speed"]["learners"]["tree_fqi"] == {"atr": 1.5}
+    r = on_disk["scenarios"]["speed"]["learners"]["imitation"]
+    assert r["diff_vs_best_fixed_ci_low"] <= r["diff_vs_best_fixed"] <= r["diff_vs_best_fixed_ci_high"]
+    assert r["captured_fraction"] == r["diff_vs_best_fixed"] / 10.0 and r["training_episodes"] == 2 + 2
+    assert on_disk["imitation"]["n_seeds"] == 1 and r["per_seed_choice"][0]["shrink"] in config.shrinks
+    assert r["per_seed_choice"][0]["decisions"] > 2  # one per bound of the oracle's episodes
+    schedule = load_schedule(tmp_path / "schedules" / "speed-imitation.npz")
+    assert isinstance(schedule, ImitationSchedule) and schedule.shrink == r["per_seed_choice"][0]["shrink"]
+    kept = list(cache.glob("imitation-speed-*.json"))
+    assert len(kept) == 1 and len(json.loads(kept[0].read_text())) == 2
+    # the next run takes the oracle's episodes from the cache: told there that the oracle chose the best fixed
+    # gains everywhere, it imitates them exactly
+    episodes = json.loads(kept[0].read_text())
+    for e in episodes:
+        e["gains"] = [HAND_TUNED.as_array().tolist()] * len(e["gains"])
+    kept[0].write_text(json.dumps(episodes))
+    again = run(config, headroom, tmp_path / "again", workers=2, cache=cache)
+    assert again["scenarios"]["speed"]["learners"]["imitation"]["per_seed_diff"] == [pytest.approx(0.0, abs=1e-6)]
+
+
+def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
+    from hopper_experiments.learn import main
+
+    for argv, message in [(["--scenarios", "speed,moon"], "unknown scenario 'moon'"),
+                          (["--learner", "oracle"], "invalid choice: 'oracle'")]:
+        with pytest.raises(SystemExit) as stop:
+            main(argv)
+        assert stop.value.code == 2 and message in capsys.readouterr().err

@@ -17,7 +17,7 @@ from hopper_core.control.gains import Gains
 from hopper_core.control.policy import RandomGainsPolicy
 from hopper_core.learning.fqi import load_schedule
 from hopper_core.task.episode import run_episode
-from hopper_core.task.scenarios import DEMO, Scenario
+from hopper_core.task.scenarios import DEMO, SCENARIOS, Scenario
 from hopper_ros import interfaces as hi
 
 from .graph_harness import EVERY_MESSAGE_QOS, HOPPER, NodeOutput, running_graph, ticks_seen, wait_for
@@ -130,3 +130,28 @@ def test_the_shipped_schedule_chooses_the_gains_on_the_graph_as_in_process_and_s
     chosen = [Gains.from_array(table[table[:, 4] == 1][0, :3]) for table in beliefs]
     assert chosen == [r.gains for r in reference.bounds][:len(chosen)] and len(chosen) == decisions
     assert all(np.all(np.isfinite(table[:, 3])) for table in beliefs)
+
+
+SHIPPED_IMITATION = SHIPPED_SCHEDULE.parent / "terrain-imitation.npz"
+
+
+def test_the_shipped_imitation_schedule_moves_the_gains_on_the_graph_as_in_process():
+    """The oracle's imitation (``hopper learn --learner imitation``) through ``policy:=schedule``: a gain vector per
+    bound that changes with the state, the same as in-process, on a terrain episode."""
+    index = 3
+    overrides = {"hopper_sim": {"episodes": 1, "scenario": "terrain", "first_condition": index,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "schedule", "schedule_file": str(SHIPPED_IMITATION)}}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (_graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    ic, config = SCENARIOS["terrain"].episode("heldout", index)
+    reference = run_episode(ic, load_schedule(SHIPPED_IMITATION), config, record=False, episode=0)
+    played = [b.gains for b in bounds if b.bound > 0 or b.done]
+    assert played == [r.gains for r in reference.bounds]
+    assert len(set(played)) > len(played) // 2  # scheduled: the gains change from bound to bound
+    assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)

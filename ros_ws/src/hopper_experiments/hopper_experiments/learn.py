@@ -128,44 +128,72 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
         "per_seed_choice": chosen}}}
 
 
-def run(config: LearnConfig, headroom_path: Path, out_dir: Path, workers: int = 0,
-        schedules: Path | None = None) -> dict[str, Any]:
+LEARNERS = ("tree_fqi", "imitation")
+
+
+def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, schedules: Path | None = None,
+        cache: Path | None = None) -> dict[str, Any]:
+    """Measure one learner (tree FQI for a :class:`LearnConfig`, the oracle's imitation for an
+    ``ImitationConfig``) on its scenarios; its entries of ``learning.json`` are replaced, the other learner's kept.
+    The file is written after each scenario: a stopped run keeps what it measured."""
+    from hopper_experiments import imitation
+
     start = time.perf_counter()
     headroom = json.loads(headroom_path.read_text())["scenarios"]
-    results = {}
-    for name in config.scenarios:
-        results[name] = measure(name, headroom[name], config, workers, schedules)
-        r = results[name]["learners"]["tree_fqi"]
-        print(f"{name}: tree FQI minus best fixed {r['diff_vs_best_fixed']:.1f} [{r['diff_vs_best_fixed_ci_low']:.1f}, "
-              f"{r['diff_vs_best_fixed_ci_high']:.1f}], captured {r['captured_fraction']:.2f}", file=sys.stderr,
-              flush=True)
-    summary = {"n_seeds": len(config.seeds), "wall_s": round(time.perf_counter() - start, 1),
-               "config": replace(config).__dict__ | {"scenarios": list(config.scenarios), "seeds": list(config.seeds)},
-               "scenarios": results}
+    learner = "imitation" if isinstance(config, imitation.ImitationConfig) else "tree_fqi"
+    path = out_dir / "learning.json"
+    summary = json.loads(path.read_text()) if path.is_file() else {"scenarios": {}}
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "learning.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    for name in config.scenarios:
+        if learner == "imitation":
+            r = imitation.measure(name, headroom[name], config, workers, cache, schedules)
+        else:
+            r = measure(name, headroom[name], config, workers, schedules)["learners"]["tree_fqi"]
+        summary["scenarios"].setdefault(name, {"learners": {}})["learners"][learner] = r
+        print(f"{name}: {learner} minus best fixed {r['diff_vs_best_fixed']:.1f} "
+              f"[{r['diff_vs_best_fixed_ci_low']:.1f}, {r['diff_vs_best_fixed_ci_high']:.1f}], "
+              f"captured {r['captured_fraction']:.2f}", file=sys.stderr, flush=True)
+        about = {"n_seeds": len(config.seeds), "wall_s": round(time.perf_counter() - start, 1),
+                 "config": replace(config).__dict__ | {"scenarios": list(config.scenarios),
+                                                       "seeds": list(config.seeds)}}
+        if learner == "imitation":
+            summary["imitation"] = about
+        else:
+            summary.update(about)
+        path.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
+    from hopper_experiments.imitation import ImitationConfig
+
     parser = argparse.ArgumentParser(prog="hopper learn", description=__doc__.splitlines()[0])
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
+    parser.add_argument("--learner", choices=LEARNERS, default="tree_fqi",
+                        help="tree_fqi (from exploration episodes) or imitation (of the per-bound oracle)")
     parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--workers", type=int, default=0)
+    parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"),
+                        help="where the oracle's episodes are kept (imitation)")
+    parser.add_argument("--no-cache", action="store_true")
     add_backend_options(parser)
     parser.add_argument("--save-schedules", type=Path, metavar="DIR",
-                        help="write each scenario's schedule of the first seed to DIR/NAME.npz (policy:=schedule)")
+                        help="write each scenario's schedule of the first seed to DIR (policy:=schedule)")
     args = parser.parse_args(argv)
-    config = LearnConfig.quick() if args.quick else LearnConfig()
+    kind = ImitationConfig if args.learner == "imitation" else LearnConfig
+    config = kind.quick() if args.quick else kind()
     if args.scenarios:
+        unknown = [n for n in args.scenarios.split(",") if n not in SCENARIOS]
+        if unknown:
+            parser.error(f"unknown scenario {unknown[0]!r}; choose from {', '.join(SCENARIOS)}")
         config = replace(config, scenarios=tuple(args.scenarios.split(",")))
     if args.seeds:
         config = replace(config, seeds=tuple(range(args.seeds)))
     with on_backend(parser, args):
-        run(config, args.headroom, args.out, args.workers, args.save_schedules)
+        run(config, args.headroom, args.out, args.workers, args.save_schedules, None if args.no_cache else args.cache)
     return 0
 
 

@@ -80,13 +80,14 @@ def transitions(results: Sequence[EpisodeResult]) -> Transitions:
 class FlatForest:
     """A fitted regression forest as plain arrays: every tree's nodes in one table, traversed for all rows and
     trees at once. Predicts what scikit-learn's forest predicts in a fraction of its per-call overhead (a
-    decision must take well under 1 ms) and saves as arrays, with no pickled estimator."""
+    decision must take well under 1 ms) and saves as arrays, with no pickled estimator. A forest of several
+    outputs keeps a row of values per node and predicts a row per input."""
 
     feature: np.ndarray  # (N,) int: the input a node splits on (0 at a leaf)
     threshold: np.ndarray  # (N,) go left when the input is <= this
     left: np.ndarray  # (N,) int: child indices; a leaf points to itself
     right: np.ndarray  # (N,) int
-    value: np.ndarray  # (N,) the node's mean target
+    value: np.ndarray  # (N,) the node's mean target, (N, k) for k outputs
     roots: np.ndarray  # (T,) int: each tree's first node
     depth: int  # the deepest tree's depth: that many steps reach every leaf
 
@@ -98,7 +99,8 @@ class FlatForest:
             leaf = t.children_left < 0
             own = np.arange(t.node_count) + offset
             parts.append((np.where(leaf, 0, t.feature), t.threshold, np.where(leaf, own, t.children_left + offset),
-                          np.where(leaf, own, t.children_right + offset), t.value[:, 0, 0]))
+                          np.where(leaf, own, t.children_right + offset),
+                          t.value[:, 0, 0] if t.n_outputs == 1 else t.value[:, :, 0]))
             roots.append(offset)
             offset += t.node_count
             depth = max(depth, int(t.max_depth))
@@ -107,7 +109,7 @@ class FlatForest:
                    value.astype(float), np.array(roots, dtype=np.int64), depth)
 
     def predict(self, inputs: np.ndarray) -> np.ndarray:
-        """The forest's mean prediction for each row of ``inputs`` (n, d)."""
+        """The forest's mean prediction for each row of ``inputs`` (n, d): (n,), or (n, k) for k outputs."""
         rows = np.arange(len(inputs))[:, None]
         node = np.broadcast_to(self.roots, (len(inputs), len(self.roots)))
         for _ in range(self.depth):
@@ -249,33 +251,54 @@ def save_schedule(policy: GreedyFQIPolicy, path: Path, provenance: str = "") -> 
         "feature_names": np.array(FEATURE_NAMES), "provenance": np.array(provenance)})
 
 
-def load_schedule(path: Path) -> GreedyFQIPolicy:
-    """Read a file of :func:`save_schedule`; raises QFileError naming what is wrong with it."""
-    path = Path(path)
-    data = read_npz(path, "schedule")
-    missing = {"version", *FOREST_KEYS, "candidates", "baseline", "margin", "feature_names"} - set(data)
+def checked_forest(path: Path, data: dict[str, np.ndarray], inputs: int, outputs: int = 1) -> FlatForest:
+    """The forest of a schedule file, after checking that its arrays make a forest of ``inputs`` inputs and
+    ``outputs`` outputs with finite values (QFileError naming the file otherwise)."""
+    n = len(data["value"])
+    consistent = (all(data[k].shape == (n,) for k in ("feature", "threshold", "left", "right"))
+                  and data["value"].shape == ((n,) if outputs == 1 else (n, outputs))
+                  and data["roots"].ndim == 1 and data["depth"].shape == () and int(data["depth"]) >= 0
+                  and all(np.all((data[k] >= 0) & (data[k] < n)) for k in ("left", "right", "roots"))
+                  and np.all((data["feature"] >= 0) & (data["feature"] < inputs)))
+    if not consistent:
+        raise QFileError(f"{path}: inconsistent forest arrays (nodes {n}, values {data['value'].shape})")
+    if not all(np.all(np.isfinite(data[k])) for k in ("threshold", "value")):
+        raise QFileError(f"{path}: non-finite values")
+    return FlatForest.from_arrays({k: data[k] for k in FOREST_KEYS})
+
+
+def checked_header(path: Path, data: dict[str, np.ndarray], needed: set[str]) -> None:
+    """QFileError unless the file has ``needed``, this code's format version and its feature names."""
+    missing = {"version", *FOREST_KEYS, "feature_names", *needed} - set(data)
     if missing:
         raise QFileError(f"{path}: not a schedule file (missing {', '.join(sorted(missing))})")
     if data["version"].shape != () or int(data["version"]) != SCHEDULE_VERSION:
         raise QFileError(f"{path}: schedule format {data['version']!r}, this code reads {SCHEDULE_VERSION}")
     if tuple(data["feature_names"].tolist()) != FEATURE_NAMES:
         raise QFileError(f"{path}: made for features {data['feature_names'].tolist()}, this code has {FEATURE_NAMES}")
-    candidates, n = data["candidates"], len(data["value"])
-    inputs = len(FEATURE_NAMES) + 3
-    consistent = (candidates.ndim == 2 and candidates.shape[1] == 3 and len(candidates) > 0
-                  and all(data[k].shape == (n,) for k in ("feature", "threshold", "left", "right"))
-                  and data["roots"].ndim == 1 and data["depth"].shape == () and int(data["depth"]) >= 0
-                  and all(np.all((data[k] >= 0) & (data[k] < n)) for k in ("left", "right", "roots"))
-                  and np.all((data["feature"] >= 0) & (data["feature"] < inputs))
-                  and -1 <= int(data["baseline"]) < len(candidates))
-    if not consistent:
-        raise QFileError(f"{path}: inconsistent arrays (nodes {n}, candidates {candidates.shape})")
-    if not all(np.all(np.isfinite(data[k])) for k in ("threshold", "value", "candidates", "margin")):
+
+
+def load_schedule(path: Path) -> GainsPolicy:
+    """Read a file of :func:`save_schedule` (a greedy FQI schedule) or of
+    :func:`~hopper_core.learning.imitation.save_imitation` (an oracle's imitation); raises QFileError naming what
+    is wrong with it."""
+    path = Path(path)
+    data = read_npz(path, "schedule")
+    if "kind" in data and str(data["kind"]) == "imitation":
+        from hopper_core.learning.imitation import imitation_from_arrays
+
+        return imitation_from_arrays(path, data)
+    checked_header(path, data, {"candidates", "baseline", "margin"})
+    candidates = data["candidates"]
+    if not (candidates.ndim == 2 and candidates.shape[1] == 3 and len(candidates) > 0
+            and -1 <= int(data["baseline"]) < len(candidates)):
+        raise QFileError(f"{path}: inconsistent arrays (candidates {candidates.shape}, baseline {data['baseline']})")
+    if not all(np.all(np.isfinite(data[k])) for k in ("candidates", "margin")):
         raise QFileError(f"{path}: non-finite values")
     low, high = gain_bounds()
     if np.any(candidates < low) or np.any(candidates > high):
         raise QFileError(f"{path}: candidate gains outside the safe ranges")
     q = TreeFQI(candidates.astype(float), gamma=float(data.get("gamma", 0.995)))
-    q._model = FlatForest.from_arrays({k: data[k] for k in FOREST_KEYS})
+    q._model = checked_forest(path, data, len(FEATURE_NAMES) + 3)
     baseline = int(data["baseline"])
     return GreedyFQIPolicy(q, None if baseline < 0 else baseline, float(data["margin"]))

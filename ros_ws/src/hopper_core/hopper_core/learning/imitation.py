@@ -1,0 +1,94 @@
+"""A schedule that imitates a lookahead oracle (behaviour cloning, as in Ross et al. 2011's baseline).
+
+Why: the per-bound oracle (``hopper_experiments.oracle``) picks, at every liftoff, the gains whose next bounds
+score best in simulation. Its choices carry what a schedule should do bound by bound, without the noisy values of
+fitted Q iteration (whose greedy max over 28 estimates picks the most overestimated one). A regression forest maps
+what a scheduler measures at a liftoff (FQI's 7 features) to the gains the oracle chose there, scaled to [0, 1]
+over the safe ranges; the schedule plays the forest's gains ``shrink`` of the way from the best fixed gains (1:
+the forest's own; smaller: safer where the forest is unsure). The forest averages the oracle's choices among
+similar states, so it plays gains between the oracle's modes: measured to pay (docs/learning.md); a classifier
+that plays the most probable candidate instead was tried and won less.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hopper_core.control.gains import Gains, gain_bounds
+from hopper_core.control.policy import GainsPolicy
+from hopper_core.learning.fqi import (
+    FEATURE_NAMES,
+    SCHEDULE_VERSION,
+    FlatForest,
+    checked_forest,
+    checked_header,
+    decision_features,
+    unit_gains,
+)
+from hopper_core.learning.qfunction import QFileError, write_npz_atomically
+
+
+def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 50, min_samples_leaf: int = 20,
+                  seed: int = 0) -> FlatForest:
+    """The forest from decisions' features (n, 7) to the gains chosen there (n, 3), in unit gains.
+
+    ``min_samples_leaf`` 20: a leaf averages about one oracle episode's worth of decisions (16 bounds), which
+    smooths the oracle's ties; ``n_estimators`` 50 keeps a decision near 0.1 ms."""
+    from sklearn.ensemble import ExtraTreesRegressor
+
+    if len(features) != len(gains) or len(features) == 0:
+        raise ValueError(f"fit_imitation: {len(features)} feature rows for {len(gains)} gain rows")
+    forest = ExtraTreesRegressor(n_estimators=n_estimators, min_samples_leaf=min_samples_leaf, random_state=seed)
+    return FlatForest.from_sklearn(forest.fit(features, unit_gains(gains)))
+
+
+class ImitationSchedule(GainsPolicy):
+    """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains."""
+
+    def __init__(self, forest: FlatForest, best: Gains, shrink: float = 1.0) -> None:
+        if not 0.0 <= shrink <= 1.0:
+            raise ValueError(f"ImitationSchedule: shrink must be in [0, 1], got {shrink!r}")
+        self.forest, self.best, self.shrink = forest, best, shrink
+        self.low, self.high = gain_bounds()
+
+    def gains_for(self, features: np.ndarray) -> np.ndarray:
+        """The schedule's gains (n, 3) for decisions' features (n, 7)."""
+        imitated = self.low + self.forest.predict(np.atleast_2d(features)) * (self.high - self.low)
+        gains = self.best.as_array() + self.shrink * (imitated - self.best.as_array())
+        return np.clip(gains, self.low, self.high)
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.choose_at(state, bound, (0.0, 0.0))
+
+    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
+        return Gains.from_array(self.gains_for(decision_features(state, np.array(command)))[0])
+
+    def __repr__(self) -> str:
+        return f"ImitationSchedule({len(self.forest.roots)} trees, best fixed {self.best}, shrink {self.shrink:g})"
+
+
+def save_imitation(policy: ImitationSchedule, path: Path, provenance: str = "") -> Path:
+    """Write the schedule as one .npz of arrays (atomically), read by ``load_schedule``; refuses non-finite values."""
+    forest = policy.forest.arrays()
+    bad = [k for k, v in {**forest, "best": policy.best.as_array()}.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise QFileError(f"{path}: refusing to save a schedule with non-finite {', '.join(bad)}")
+    return write_npz_atomically(Path(path), {
+        "version": np.array(SCHEDULE_VERSION), "kind": np.array("imitation"), **forest,
+        "best": policy.best.as_array(), "shrink": np.array(policy.shrink), "feature_names": np.array(FEATURE_NAMES),
+        "provenance": np.array(provenance)})
+
+
+def imitation_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ImitationSchedule:
+    """The schedule of a file of :func:`save_imitation` (QFileError naming what is wrong with it)."""
+    checked_header(path, data, {"best", "shrink"})
+    best, shrink = data["best"], data["shrink"]
+    low, high = gain_bounds()
+    if best.shape != (3,) or shrink.shape != () or not np.all(np.isfinite(best)) or not np.isfinite(shrink):
+        raise QFileError(f"{path}: inconsistent or non-finite best gains {best!r} / shrink {shrink!r}")
+    if np.any(best < low) or np.any(best > high) or not 0.0 <= float(shrink) <= 1.0:
+        raise QFileError(f"{path}: best gains outside the safe ranges or shrink outside [0, 1]")
+    forest = checked_forest(path, data, len(FEATURE_NAMES), outputs=3)
+    return ImitationSchedule(forest, Gains.from_array(best.astype(float)), float(shrink))

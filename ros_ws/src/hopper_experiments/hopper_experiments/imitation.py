@@ -1,0 +1,173 @@
+"""Imitation of the per-bound oracle on the scenarios (``hopper learn --learner imitation``; issue 13, target 1).
+
+Per scenario and training seed: the oracle of ``make headroom`` (the designed grid plus the best fixed gains, a
+look of 2 bounds, the best fixed gains for 2 more) plays ``oracle_episodes`` training-split episodes in
+simulation; :func:`~hopper_core.learning.imitation.fit_imitation` maps each decision's features to the gains it
+chose; the shrink toward the best fixed gains is chosen on ``validation_episodes`` further training episodes
+(paired with the best fixed gains there); the schedule and the best fixed gains then play the scenario's held-out
+episodes. The oracle's episodes are kept in the cache (they are most of the cost). Its training data cost
+simulation only: the oracle needs the simulator as a model, so a robot could not collect them itself (the budget
+counts them as episodes, as the retuner's prior sweep does).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hopper_core.control.gains import Gains
+from hopper_core.control.policy import BoundRecord, FixedGainsPolicy
+from hopper_core.learning.fqi import decision_features
+from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, save_imitation
+from hopper_core.task.evaluation import run_jobs
+from hopper_core.task.parallel import parallel_map
+from hopper_core.task.scenarios import SCENARIOS, Scenario
+from hopper_experiments.adapt import keep
+from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
+from hopper_experiments.learn import episodes
+from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
+from hopper_experiments.stats import bootstrap_ci
+
+TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # apart from tree FQI's (10,000 per seed)
+CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.robot.terrain", "hopper_core.robot.wear",
+        "hopper_experiments.oracle")
+"""What the oracle's episodes depend on: a change of any of these files makes the cache miss."""
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    scenarios: tuple[str, ...] = ("speed", "push", "terrain", "payload", "ground")
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    oracle_episodes: int = 50  # per seed: the oracle's training episodes imitated (about 800 decisions)
+    validation_episodes: int = 40  # per seed, training-split episodes that choose the shrink (in the budget)
+    shrinks: tuple[float, ...] = (0.25, 0.5, 1.0)
+    n_heldout: int = 300
+    n_estimators: int = 50
+    min_samples_leaf: int = 20
+
+    @classmethod
+    def quick(cls) -> ImitationConfig:
+        return cls(scenarios=("speed",), seeds=(0,), oracle_episodes=2, validation_episodes=2, shrinks=(0.5, 1.0),
+                   n_heldout=4, n_estimators=5)
+
+    @property
+    def budget(self) -> int:
+        """Episodes of the scenario before the schedule is fixed: the oracle's plus validation."""
+        return self.oracle_episodes + self.validation_episodes
+
+
+_sim = None
+
+
+def last_bound(record: BoundRecord | None) -> list[float]:
+    """What the bound before a decision showed: its duration (s), apex height (m), reward per step, and 1 (all 0
+    at the first decision). Kept with the oracle's episodes for learners that sense a context through it
+    (``tools/oracle_imitation.py``)."""
+    if record is None:
+        return [0.0, 0.0, 0.0, 0.0]
+    return [record.duration, record.apex_height, record.reward / max(record.steps, 1), 1.0]
+
+
+def oracle_decisions(job: tuple[Scenario, Gains, int]) -> dict[str, Any]:
+    """One training episode played by the oracle: each decision's state, command and last bound, the gains it
+    chose, the score (JSON-able: it is cached)."""
+    from hopper_core.robot.sim import HopperSim
+    from hopper_experiments.oracle import oracle_episode
+
+    global _sim
+    scenario, best, index = job
+    if _sim is None:
+        _sim = HopperSim()
+    look = HeadroomConfig()
+    ic, config = scenario.episode("train", index)
+    grid = tuple(dict.fromkeys((*DESIGNED_GRID, best)))
+    result, _ = oracle_episode(_sim, ic, config, grid, look.horizon, look.refine, base=best, tail=look.tail)
+    bounds = result.bounds
+    return {"state": [b.state.tolist() for b in bounds], "command": [list(b.command) for b in bounds],
+            "history": [last_bound(b) for b in [None, *bounds[:-1]]],
+            "gains": [b.gains.as_array().tolist() for b in bounds], "score": result.score}
+
+
+def oracle_cache_file(scenario: Scenario, best: Gains, first: int, cache: Path | None) -> Path | None:
+    """Where the oracle's episodes from ``first`` on are kept for this scenario, gains and code."""
+    if cache is None:
+        return None
+    key = json.dumps([scenario.to_dict(), best.as_array().tolist(), first, source_digest(CODE)], sort_keys=True)
+    return cache / f"imitation-{scenario.name}-{hashlib.sha256(key.encode()).hexdigest()[:12]}.json"
+
+
+def oracle_data(scenario: Scenario, best: Gains, first: int, n: int, cache: Path | None, workers: int
+                ) -> list[dict[str, Any]]:
+    """The oracle's training episodes ``first .. first + n``; those a cache holds (the same scenario, gains, first
+    episode and code: a longer run extends a shorter one) are not played again."""
+    path = oracle_cache_file(scenario, best, first, cache)
+    kept = json.loads(path.read_text()) if path is not None and path.is_file() else []
+    if len(kept) < n:
+        kept = keep(path, kept + parallel_map(oracle_decisions, [(scenario, best, first + i)
+                                                                 for i in range(len(kept), n)], workers))
+    return kept[:n]
+
+
+def scores(scenario: Scenario, split: str, indices: range, policy, workers: int) -> tuple[np.ndarray, int]:
+    results = run_jobs(episodes(scenario, split, indices, policy), workers=workers)
+    return np.array([r.score for r in results]), sum(r.fallen for r in results)
+
+
+def learn_one(scenario: Scenario, best: Gains, seed: int, config: ImitationConfig, cache: Path | None,
+              workers: int) -> tuple[ImitationSchedule, dict[str, Any]]:
+    """The imitation learned from one seed's oracle episodes, its shrink chosen on its validation episodes."""
+    data = oracle_data(scenario, best, TRAIN_FROM + PER_SEED * seed, config.oracle_episodes, cache, workers)
+    features = np.vstack([decision_features(np.array(d["state"]), np.array(d["command"])) for d in data])
+    forest = fit_imitation(features, np.vstack([np.array(d["gains"]) for d in data]), config.n_estimators,
+                           config.min_samples_leaf, seed)
+    first = VALIDATION_FROM + PER_SEED * seed
+    validation = range(first, first + config.validation_episodes)
+    fixed, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), workers)
+    gains_at = {s: float((scores(scenario, "train", validation, ImitationSchedule(forest, best, s), workers)[0]
+                          - fixed).mean()) for s in config.shrinks}
+    shrink = max(config.shrinks, key=lambda s: (gains_at[s], -s))  # ties: nearer the best fixed gains
+    return ImitationSchedule(forest, best, shrink), {
+        "shrink": shrink, "validation_diff": gains_at, "decisions": len(features),
+        "oracle_training_score": float(np.mean([d["score"] for d in data]))}
+
+
+def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, workers: int, cache: Path | None,
+            schedules: Path | None = None) -> dict[str, Any]:
+    """The imitation's entry of ``learning.json`` for one scenario (the same fields as tree FQI's)."""
+    start = time.perf_counter()
+    scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
+    heldout = range(config.n_heldout)
+    fixed, fixed_falls = scores(scenario, "heldout", heldout, FixedGainsPolicy(best), workers)
+    learned, falls, chosen = [], [], []
+    for seed in config.seeds:
+        policy, choice = learn_one(scenario, best, seed, config, cache, workers)
+        if schedules is not None and seed == config.seeds[0]:
+            schedules.mkdir(parents=True, exist_ok=True)
+            save_imitation(policy, schedules / f"{name}-imitation.npz", provenance=(
+                f"hopper learn --learner imitation --scenarios {name}: training seed {seed}, {config.budget} "
+                f"episodes of the scenario's training split; {config}"))
+        score, fell = scores(scenario, "heldout", heldout, policy, workers)
+        learned.append(score)
+        falls.append(fell)
+        chosen.append(choice)
+    learned_arr = np.array(learned)
+    diff = bootstrap_ci(learned_arr - fixed[None, :])
+    subset = oracle_episodes(scenario, HeadroomConfig(n_heldout=headroom["n_heldout"], n_oracle=headroom["n_oracle"]))
+    on_subset = float((learned_arr[:, subset] - fixed[None, subset]).mean()) if max(subset) < len(fixed) else math.nan
+    gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
+    return {"atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
+            "falls_best_fixed": int(fixed_falls), "diff_vs_best_fixed": diff.mean,
+            "diff_vs_best_fixed_ci_low": diff.low, "diff_vs_best_fixed_ci_high": diff.high,
+            "captured_fraction": diff.mean / gap if gap > 0 else math.nan,
+            "diff_vs_best_fixed_on_oracle_subset": on_subset,
+            "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 else math.nan,
+            "training_episodes": config.budget, "oracle_episodes": config.oracle_episodes,
+            "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
+            "per_seed_falls": falls, "per_seed_choice": chosen, "wall_s": round(time.perf_counter() - start, 1)}
