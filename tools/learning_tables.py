@@ -34,10 +34,10 @@ def learning_table() -> str:
 def imitation_table() -> str:
     learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
     headroom = json.loads((ROOT / "results/scenarios/headroom.json").read_text())["scenarios"]
-    rows = ["| scenario | best fixed (falls of 300) | imitation, 5 seeds (falls per seed) "
+    rows = ["| scenario | best fixed (falls of 300) | imitation (falls per seed) "
             "| imitation minus best fixed, paired | oracle's gap | captured (on the oracle's 60) "
-            "| per seed | shrinks chosen | budget, episodes (oracle's) |",
-            "|---|---:|---:|---:|---:|---:|---|---|---:|"]
+            "| per seed | shrinks chosen | budget, episodes (oracle's) | wall time, min |",
+            "|---|---:|---:|---:|---:|---:|---|---|---:|---:|"]
     for name, r in learning["scenarios"].items():
         if "imitation" not in r["learners"]:
             continue
@@ -50,8 +50,8 @@ def imitation_table() -> str:
                     f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
                     f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
                     f"| {f['captured_fraction']:.2f} ({f['captured_fraction_on_oracle_subset']:.2f}) | {per_seed} "
-                    f"| {shrinks} | {f['training_episodes']} ({f['oracle_episodes']}) |")
-    return "\n".join(rows) + f"\n\nWall time {learning['imitation']['wall_s'] / 60:.1f} min."
+                    f"| {shrinks} | {f['training_episodes']} ({f['oracle_episodes']}) | {f['wall_s'] / 60:.1f} |")
+    return "\n".join(rows)
 
 
 def adaptation_table() -> str:

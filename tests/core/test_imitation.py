@@ -62,6 +62,8 @@ def test_an_imitation_file_loads_as_the_same_schedule_and_a_bad_one_is_refused_b
     data = dict(np.load(path))
     for name, change, message in [("left", lambda a: a + 10**6, "inconsistent"),
                                   ("value", lambda a: a[:, :2], "inconsistent"),
+                                  ("roots", lambda a: a[:0], "inconsistent"),
+                                  ("feature", lambda a: a.astype(float), "inconsistent"),
                                   ("threshold", lambda a: a * np.nan, "non-finite"),
                                   ("best", lambda a: a * 100, "safe ranges"),
                                   ("shrink", lambda a: np.array(np.inf), "non-finite"),

@@ -35,9 +35,9 @@ from hopper_experiments.learn import episodes
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 from hopper_experiments.stats import bootstrap_ci
 
-TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # apart from tree FQI's (10,000 per seed)
+TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # training split (tree FQI's seed 4 starts at 50,000 too)
 CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.robot.terrain", "hopper_core.robot.wear",
-        "hopper_experiments.oracle")
+        "hopper_experiments.oracle", "hopper_experiments.headroom", "hopper_experiments.imitation")
 """What the oracle's episodes depend on: a change of any of these files makes the cache miss."""
 
 
@@ -169,5 +169,6 @@ def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, worker
             "diff_vs_best_fixed_on_oracle_subset": on_subset,
             "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 else math.nan,
             "training_episodes": config.budget, "oracle_episodes": config.oracle_episodes,
+            "n_seeds": len(config.seeds),
             "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
             "per_seed_falls": falls, "per_seed_choice": chosen, "wall_s": round(time.perf_counter() - start, 1)}

@@ -160,7 +160,9 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
             summary["imitation"] = about
         else:
             summary.update(about)
-        path.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+        tmp = path.with_suffix(".tmp")  # whole or not at all: the file holds both learners' results
+        tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+        tmp.replace(path)
     return summary
 
 

@@ -257,7 +257,9 @@ def checked_forest(path: Path, data: dict[str, np.ndarray], inputs: int, outputs
     n = len(data["value"])
     consistent = (all(data[k].shape == (n,) for k in ("feature", "threshold", "left", "right"))
                   and data["value"].shape == ((n,) if outputs == 1 else (n, outputs))
-                  and data["roots"].ndim == 1 and data["depth"].shape == () and int(data["depth"]) >= 0
+                  and data["roots"].ndim == 1 and len(data["roots"]) > 0 and n > 0
+                  and all(np.issubdtype(data[k].dtype, np.integer) for k in ("feature", "left", "right", "roots"))
+                  and data["depth"].shape == () and int(data["depth"]) >= 0
                   and all(np.all((data[k] >= 0) & (data[k] < n)) for k in ("left", "right", "roots"))
                   and np.all((data["feature"] >= 0) & (data["feature"] < inputs)))
     if not consistent:
