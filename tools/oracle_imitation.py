@@ -40,14 +40,12 @@ from hopper_core.control.policy import BoundRecord, FixedGainsPolicy, GainsPolic
 from hopper_core.learning.fqi import decision_features, unit_gains
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import Episode
-from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments import oracle
 from hopper_experiments.adapt import keep
 from hopper_experiments.headroom import DESIGNED_GRID
-from hopper_experiments.imitation import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data
-from hopper_experiments.learn import episodes
+from hopper_experiments.imitation import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data, scores
 from hopper_experiments.reproduce import source_digest
 from hopper_experiments.stats import bootstrap_ci
 
@@ -151,26 +149,22 @@ def fit(kind: str, data: list[dict[str, list]], grid: np.ndarray):
     return ExtraTreesRegressor(n_estimators=50, min_samples_leaf=20, random_state=0).fit(x, unit_gains(gains))
 
 
-def scores(scenario: Scenario, split: str, indices: range, policy: GainsPolicy) -> tuple[np.ndarray, int]:
-    results = run_jobs(episodes(scenario, split, indices, policy), workers=0)
-    return np.array([r.score for r in results]), sum(r.fallen for r in results)
-
-
 def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_validation: int, n_heldout: int,
           cache: Path, n_dagger: int = 0) -> dict:
     start = time.perf_counter()
+
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
     grid = np.array([g.as_array() for g in candidates(best)])
     data = oracle_data(scenario, best, TRAIN_FROM, n_train, cache, 0)
     validation = range(VALIDATION_FROM, VALIDATION_FROM + n_validation)
-    fixed_v, _ = scores(scenario, "train", validation, FixedGainsPolicy(best))
+    fixed_v, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), 0)
     models = {kind: fit(kind, data, grid) for kind in learners}
 
     def validate(model: str) -> dict[str, float]:
         kind = model.split("+")[0]
-        return {f"{model}@{s}": float((scores(scenario, "train", validation,
-                                              ImitationPolicy(models[model], kind, best, grid, s))[0] - fixed_v).mean())
-                for s in SHRINKS}
+        policies = {s: ImitationPolicy(models[model], kind, best, grid, s) for s in SHRINKS}
+        return {f"{model}@{s}": float((scores(scenario, "train", validation, p, 0)[0] - fixed_v).mean())
+                for s, p in policies.items()}
 
     def chosen(values: dict[str, float]) -> tuple[str, float]:
         c = max(values, key=lambda c: (values[c], -float(c.split("@")[1])))  # ties: nearer the best fixed gains
@@ -186,9 +180,9 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
         by_choice |= validate(f"{kind}+dagger")
     model_name, shrink = chosen(by_choice)
     kind = model_name.split("+")[0]
-    fixed, fixed_falls = scores(scenario, "heldout", range(n_heldout), FixedGainsPolicy(best))
+    fixed, fixed_falls = scores(scenario, "heldout", range(n_heldout), FixedGainsPolicy(best), 0)
     learned, falls = scores(scenario, "heldout", range(n_heldout),
-                            ImitationPolicy(models[model_name], kind, best, grid, shrink))
+                            ImitationPolicy(models[model_name], kind, best, grid, shrink), 0)
     diff = bootstrap_ci(learned - fixed)
     gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
     out = {"atr": float(learned.mean()), "falls": falls, "atr_best_fixed": float(fixed.mean()),
