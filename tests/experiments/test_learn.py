@@ -71,3 +71,22 @@ def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
         with pytest.raises(SystemExit) as stop:
             main(argv)
         assert stop.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_figures_that_do_not_exist_are_none_not_nan():
+    """A --quick run (4 held-out episodes) against the real headroom file, whose oracle played 60 of 300: no
+    figure on the oracle's subset (it was NaN, and the JSON write failed); a gap of 0: no captured fraction."""
+    import numpy as np
+
+    from hopper_core.task.scenarios import SCENARIOS
+    from hopper_experiments.learn import against_headroom
+
+    learned, fixed = np.array([[460.0, 470.0, 480.0, 490.0]]), np.array([450.0, 470.0, 470.0, 480.0])
+    real = {"diff_oracle_per_bound_vs_best_fixed": 20.0, "n_heldout": 300, "n_oracle": 60}
+    r = against_headroom(learned, fixed, SCENARIOS["speed"], real)
+    assert r["diff_vs_best_fixed"] == 7.5 and r["captured_fraction"] == 7.5 / 20.0
+    assert r["diff_vs_best_fixed_on_oracle_subset"] is None and r["captured_fraction_on_oracle_subset"] is None
+    json.dumps(r, allow_nan=False)  # what learning.json's write needs
+    r = against_headroom(learned, fixed, SCENARIOS["speed"], {**real, "diff_oracle_per_bound_vs_best_fixed": 0.0,
+                                                               "n_heldout": 4, "n_oracle": 2})
+    assert r["captured_fraction"] is None and r["diff_vs_best_fixed_on_oracle_subset"] is not None

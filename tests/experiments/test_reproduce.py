@@ -12,7 +12,7 @@ from hopper_core.learning.tuning import best_fixed_gains
 from hopper_core.robot.initial_conditions import test_set
 from hopper_core.task.evaluation import evaluate, evaluate_deterministic
 from hopper_experiments.reproduce import METHODS, ReproduceConfig, run
-from hopper_experiments.stats import bootstrap_ci, paired_comparison
+from hopper_experiments.stats import bootstrap_ci, bootstrap_ratio_ci, paired_comparison
 
 TINY = ReproduceConfig(seeds=(0, 1), n_episodes=16, n_test=4, n_kernels=8, exp1_passes=2, exp2_passes=2,
                        exp2_eval_every=1, fqi_iterations=5, cma_conditions_per_candidate=1)
@@ -99,3 +99,18 @@ def test_cma_es_stays_within_budget_and_safe_ranges():
     for name, value in zip(GAIN_RANGES, result.gains.as_array(), strict=True):
         low, high = GAIN_RANGES[name]
         assert low <= value <= high
+
+
+def test_a_ratio_interval_covers_the_ratio_and_is_refused_when_the_denominator_is_not_resolved():
+    rng = np.random.default_rng(1)
+    gain = rng.normal(30.0, 60.0, size=(5, 25))  # a noisy gain: a share of 0.75 of the one below
+    headroom = rng.normal(40.0, 60.0, size=(5, 25))
+    ci = bootstrap_ratio_ci(gain, headroom)
+    assert ci.mean == pytest.approx(gain.mean() / headroom.mean())
+    assert ci.low < ci.mean < ci.high and ci.high - ci.low > 0.5  # 125 noisy episodes do not pin a share down
+    exact = bootstrap_ratio_ci(np.full((3, 10), 8.0), np.full((3, 10), 10.0))
+    assert exact.low == exact.high == pytest.approx(0.8)
+    unresolved = bootstrap_ratio_ci(rng.normal(0, 60, (5, 25)), rng.normal(1.0, 60, (5, 25)))
+    assert np.isnan(unresolved.low) and np.isnan(unresolved.high)
+    with pytest.raises(ValueError, match="shapes differ"):
+        bootstrap_ratio_ci(np.ones((2, 3)), np.ones((3, 2)))

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,10 +29,9 @@ from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.adapt import keep
-from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
-from hopper_experiments.learn import episodes
+from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig
+from hopper_experiments.learn import against_headroom, episodes
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
-from hopper_experiments.stats import bootstrap_ci
 
 TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # training split (tree FQI's seed 4 starts at 50,000 too)
 CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.robot.terrain", "hopper_core.robot.wear",
@@ -158,16 +156,8 @@ def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, worker
         falls.append(fell)
         chosen.append(choice)
     learned_arr = np.array(learned)
-    diff = bootstrap_ci(learned_arr - fixed[None, :])
-    subset = oracle_episodes(scenario, HeadroomConfig(n_heldout=headroom["n_heldout"], n_oracle=headroom["n_oracle"]))
-    on_subset = float((learned_arr[:, subset] - fixed[None, subset]).mean()) if max(subset) < len(fixed) else math.nan
-    gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
     return {"atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
-            "falls_best_fixed": int(fixed_falls), "diff_vs_best_fixed": diff.mean,
-            "diff_vs_best_fixed_ci_low": diff.low, "diff_vs_best_fixed_ci_high": diff.high,
-            "captured_fraction": diff.mean / gap if gap > 0 else math.nan,
-            "diff_vs_best_fixed_on_oracle_subset": on_subset,
-            "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 else math.nan,
+            "falls_best_fixed": int(fixed_falls), **against_headroom(learned_arr, fixed, scenario, headroom),
             "training_episodes": config.budget, "oracle_episodes": config.oracle_episodes,
             "n_seeds": len(config.seeds),
             "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -94,12 +93,27 @@ def learn_one(scenario: Scenario, best: Gains, seed: int, config: LearnConfig, w
     return GreedyFQIPolicy(q, baseline, margin), {"margin": margin, "validation_diff": gains_at}
 
 
+def against_headroom(learned: np.ndarray, fixed: np.ndarray, scenario: Scenario, headroom: dict[str, Any]
+                     ) -> dict[str, float | None]:
+    """The learned schedule's scores (seeds x held-out episodes) minus the best fixed gains' (paired), with its CI,
+    on every held-out episode and on the subset the headroom's oracle played, and the shares of the oracle's gap
+    they are. None where a figure does not exist: a gap not above 0, or a subset beyond the held-out episodes
+    (a ``--quick`` run's four)."""
+    diff = bootstrap_ci(learned - fixed[None, :])
+    subset = oracle_episodes(scenario, HeadroomConfig(n_heldout=headroom["n_heldout"], n_oracle=headroom["n_oracle"]))
+    on_subset = float((learned[:, subset] - fixed[None, subset]).mean()) if max(subset) < len(fixed) else None
+    gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
+    return {"diff_vs_best_fixed": diff.mean, "diff_vs_best_fixed_ci_low": diff.low,
+            "diff_vs_best_fixed_ci_high": diff.high, "captured_fraction": diff.mean / gap if gap > 0 else None,
+            "diff_vs_best_fixed_on_oracle_subset": on_subset,
+            "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 and on_subset is not None else None}
+
+
 def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: int,
             schedules: Path | None = None) -> dict[str, Any]:
     scenario = SCENARIOS[name]
     best = Gains(**headroom["best_fixed_gains"])
     heldout = range(config.n_heldout)
-    subset = oracle_episodes(scenario, HeadroomConfig(n_heldout=headroom["n_heldout"], n_oracle=headroom["n_oracle"]))
     fixed_results = run_jobs(episodes(scenario, "heldout", heldout, FixedGainsPolicy(best)), workers=workers)
     fixed = np.array([r.score for r in fixed_results])
     learned, falls, chosen = [], [], []
@@ -114,16 +128,10 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
         falls.append(sum(r.fallen for r in results))
         chosen.append(choice)
     learned_arr = np.array(learned)
-    diff = bootstrap_ci(learned_arr - fixed[None, :])
-    on_subset = float((learned_arr[:, subset] - fixed[None, subset]).mean()) if max(subset) < len(fixed) else math.nan
-    gap = headroom["diff_oracle_per_bound_vs_best_fixed"]
     return {"learners": {"tree_fqi": {
         "atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
         "falls_best_fixed": int(sum(r.fallen for r in fixed_results)),
-        "diff_vs_best_fixed": diff.mean, "diff_vs_best_fixed_ci_low": diff.low, "diff_vs_best_fixed_ci_high": diff.high,
-        "captured_fraction": diff.mean / gap if gap > 0 else math.nan,
-        "diff_vs_best_fixed_on_oracle_subset": on_subset,
-        "captured_fraction_on_oracle_subset": on_subset / gap if gap > 0 else math.nan,
+        **against_headroom(learned_arr, fixed, scenario, headroom),
         "training_episodes": config.budget, "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
         "per_seed_choice": chosen}}}
 
@@ -152,7 +160,7 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
         summary["scenarios"].setdefault(name, {"learners": {}})["learners"][learner] = r
         print(f"{name}: {learner} minus best fixed {r['diff_vs_best_fixed']:.1f} "
               f"[{r['diff_vs_best_fixed_ci_low']:.1f}, {r['diff_vs_best_fixed_ci_high']:.1f}], "
-              f"captured {r['captured_fraction']:.2f}", file=sys.stderr, flush=True)
+              f"captured {r['captured_fraction']}", file=sys.stderr, flush=True)
         about = {"n_seeds": len(config.seeds), "wall_s": round(time.perf_counter() - start, 1),
                  "config": replace(config).__dict__ | {"scenarios": list(config.scenarios),
                                                        "seeds": list(config.seeds)}}

@@ -24,17 +24,47 @@ class Interval:
         return f"{self.mean:.1f} [{self.low:.1f}, {self.high:.1f}]"
 
 
-def bootstrap_ci(values: np.ndarray, n_boot: int = 4000, level: float = 0.95, seed: int = 0) -> Interval:
-    """Mean of ``values`` (seeds x cases; one row for a seed-free method) with a two-level bootstrap CI."""
+def replicate_means(values: np.ndarray, n_boot: int = 4000, seed: int = 0) -> np.ndarray:
+    """Bootstrap replicates of the mean of ``values`` (seeds x cases): seeds and cases drawn with replacement,
+    independently; the same draws for every array of this shape and ``seed`` (so replicates stay paired)."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
     n_seeds, n_cases = values.shape
     rng = np.random.default_rng(seed)
     seeds = rng.integers(0, n_seeds, size=(n_boot, n_seeds))
     cases = rng.integers(0, n_cases, size=(n_boot, n_cases))
-    replicates = values[seeds[:, :, None], cases[:, None, :]].mean(axis=(1, 2))
+    return values[seeds[:, :, None], cases[:, None, :]].mean(axis=(1, 2))
+
+
+def percentile_interval(mean: float, replicates: np.ndarray, level: float = 0.95, method: str = "linear"
+                        ) -> Interval:
     tail = 100 * (1 - level) / 2
-    low, high = np.percentile(replicates, [tail, 100 - tail])
-    return Interval(float(values.mean()), float(low), float(high))
+    low, high = np.percentile(replicates, [tail, 100 - tail], method=method)
+    return Interval(float(mean), float(low), float(high))
+
+
+def bootstrap_ci(values: np.ndarray, n_boot: int = 4000, level: float = 0.95, seed: int = 0) -> Interval:
+    """Mean of ``values`` (seeds x cases; one row for a seed-free method) with a two-level bootstrap CI."""
+    return percentile_interval(float(np.mean(values)), replicate_means(values, n_boot, seed), level)
+
+
+def bootstrap_ratio_ci(numerator: np.ndarray, denominator: np.ndarray, n_boot: int = 4000, level: float = 0.95,
+                       seed: int = 0) -> Interval:
+    """mean(numerator) / mean(denominator) (both seeds x cases, paired) with a two-level bootstrap CI: each
+    replicate draws the same seeds and cases for both. A share of a gain (online's gain over the retune's, on the
+    same episodes) is a ratio of two noisy means, and its interval says how far a share of 0.8 is resolved. NaN
+    for the ratio if the denominator's mean is not above 0, and for the ends if more than one tail's share of
+    replicates is not."""
+    numerator, denominator = np.atleast_2d(numerator), np.atleast_2d(denominator)
+    if numerator.shape != denominator.shape:
+        raise ValueError(f"bootstrap_ratio_ci: shapes differ, {numerator.shape} and {denominator.shape}")
+    ratio = float(numerator.mean() / denominator.mean()) if denominator.mean() > 0 else float("nan")
+    below = replicate_means(denominator, n_boot, seed)
+    ratios = replicate_means(numerator, n_boot, seed) / np.where(below > 0, below, np.nan)
+    if np.isnan(ratios).mean() > (1 - level) / 2:  # the denominator is not resolved above 0: no interval
+        return Interval(ratio, float("nan"), float("nan"))
+    ratios = np.where(np.isnan(ratios), -np.inf, ratios)  # a replicate with no gain to share counts as the lowest
+    # order statistics, not interpolation (which would mix an infinite replicate into a finite end)
+    return percentile_interval(ratio, ratios, level, "inverted_cdf")
 
 
 @dataclass(frozen=True)
