@@ -54,8 +54,16 @@ def imitation_table() -> str:
     return "\n".join(rows)
 
 
-def adaptation_table() -> str:
-    summary = json.loads((ROOT / "results/adaptation/summary.json").read_text())
+def share(profile: dict) -> str:
+    """The share of the retune's gain, with its CI where the summary has one (None: not resolved)."""
+    mean, low, high = (profile.get(f"fraction_of_retune_at_100{s}") for s in ("", "_ci_low", "_ci_high"))
+    if mean is None:
+        return "n/a"
+    return f"{mean:.2f}" + (f" [{low:.2f}, {high:.2f}]" if low is not None and high is not None else "")
+
+
+def adaptation_table(path: Path = ROOT / "results/adaptation/summary.json") -> str:
+    summary = json.loads(path.read_text())
     rows = ["| wear profile | unchanged, after (hand-tuned before) | GP-UCB after | retune after (its gains) "
             "| GP-UCB minus unchanged, paired | share of the retune's gain, episodes 76-100 "
             "| before the wear, minus hand-tuned |",
@@ -67,7 +75,7 @@ def adaptation_table() -> str:
                     f"| {p['return_online_after']:.1f} | {p['return_retune_after']:.1f} ({g['k_foot']:g}, "
                     f"{g['kp_att']:g}, {g['kd_att']:g}) | {p['diff_online_vs_unchanged']:+.1f} "
                     f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}] "
-                    f"| {p['fraction_of_retune_at_100']:.2f} | {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
+                    f"| {share(p)} | {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
                     f"[{p['pre_wear_diff_vs_hand_tuned_ci_low']:.1f}, "
                     f"{p['pre_wear_diff_vs_hand_tuned_ci_high']:.1f}] |")
     return "\n".join(rows) + f"\n\nWall time {summary['wall_s'] / 60:.1f} min."

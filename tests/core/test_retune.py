@@ -148,3 +148,31 @@ def test_a_learned_level_moves_every_candidate_with_the_data():
     offset, _ = gp_posterior(x, np.array([0.0, 0.0, 3.0]), np.full(3, 0.1), x[:1], 0.1, 1.0, prior_offset_sd=5.0,
                              from_prior=prior)
     assert trusted[0] < 1.5 < 2.5 < offset[0]  # with an offset the one robot episode sets the value
+
+
+def worn_prior() -> list[tuple[Gains, float]]:
+    """A sweep of a worn robot in simulation, as made up: it knows that a weak robot wants a softer attitude
+    servo, but not this robot's level (it earns 30 more than the robot will)."""
+    return [(g, landscape(g, worn=True) + 30.0) for g in RETUNE_GRID for _ in range(3)]
+
+
+def test_a_flagged_change_observes_the_worn_prior_and_the_next_choice_follows_it(tmp_path):
+    plain, primed = EpisodeRetuner(healthy_prior()), EpisodeRetuner(healthy_prior(), worn_prior=worn_prior())
+    assert plain.candidates == primed.candidates  # the worn prior adds no candidate of its own here
+    play(plain, 10, worn_from=10)
+    play(primed, 10, worn_from=10)
+    assert plain.gains == primed.gains and plain.gains.kp_att == 30.0  # before a change the worn prior is unseen
+    for retuner in (plain, primed):
+        retuner.changed_at(10)
+    assert primed.gains.kp_att == 10.0  # at once the worn robot's best, without an episode of it
+    assert plain.gains.kp_att != 10.0
+    assert len(primed.observed) == len(plain.observed) + len(worn_prior())
+    primed_after = play(primed, 30, worn_from=0, seed=1)
+    plain_after = play(plain, 30, worn_from=0, seed=1)
+    regret = [sum(landscape(Gains(0.08, 10.0, 0.1), True) - landscape(g, True) for g in run)
+              for run in (primed_after, plain_after)]
+    assert regret[0] < 0.5 * regret[1]  # the worn prior saves most of the search
+    again = EpisodeRetuner.load(primed.save(tmp_path / "primed.npz"))
+    assert again.worn_prior == primed.worn_prior and again.gains == primed.gains
+    again.changed_at(40)  # a checkpoint keeps the worn prior for the next change
+    assert len(again.observed) == len(primed.observed) + len(worn_prior())

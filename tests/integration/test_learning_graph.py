@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -17,7 +18,7 @@ from hopper_bringup.launcher import find_executable
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
-from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig
+from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
 from hopper_core.robot.initial_conditions import training_set
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import Scenario
@@ -247,12 +248,16 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     path = tmp_path / "short.yaml"
     path.write_text(yaml.safe_dump(short.to_dict()))
     checkpoint = tmp_path / "retuner.npz"
+    worn = {"candidates": [Gains(0.08, 15.0, 0.1).as_dict(), HAND_TUNED.as_dict()], "returns": [[470.0], [440.0]]}
+    worn_file = tmp_path / "worn_prior_sweep.json"
+    worn_file.write_text(json.dumps(worn))  # the worn robot's sweep: kept for a change the node may flag
     episodes = 4
     overrides = {"hopper_sim": {"episodes": episodes, "scenario": str(path), "scenario_split": "train",
                                 "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
                  "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
                  "q_scheduler": {"policy": "retune", "checkpoint_path": str(checkpoint),
-                                 "retune_prior_return": 600.0, "retune_change_threshold": 5.0}}
+                                 "retune_prior_return": 600.0, "retune_change_threshold": 5.0,
+                                 "retune_worn_prior_file": str(worn_file)}}
     bounds: list[hi.BoundMessage] = []
     beliefs: list[np.ndarray] = []
     with running_graph(overrides) as (graph, observer, _):
@@ -267,7 +272,8 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
                           "the checkpoint of the last episode")
     per_episode = [{b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)} for e in range(episodes)]
     assert all(len(g) == 1 for g in per_episode)  # one gain vector for a whole episode
-    reference = EpisodeRetuner([(HAND_TUNED, 600.0)], RetuneConfig(change_threshold=5.0))
+    reference = EpisodeRetuner([(HAND_TUNED, 600.0)], RetuneConfig(change_threshold=5.0),
+                               worn_prior=sweep_prior(worn_file))
     played = []
     for e in range(episodes):
         ic, config = short.episode("train", e)
@@ -279,6 +285,7 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     reference.finish_episode()
     saved = EpisodeRetuner.load(checkpoint)
     assert saved.episodes == episodes and saved.gains == reference.gains
+    assert saved.worn_prior == [(Gains(0.08, 15.0, 0.1), 470.0), (HAND_TUNED, 440.0)]  # and in the checkpoint
     # the hop signatures from the messages (times in ns, states) are those of the episode's own records
     assert len(saved.detector.arrays()["reference"]) == episodes
     np.testing.assert_array_equal(saved.detector.arrays()["reference"], reference.detector.arrays()["reference"])

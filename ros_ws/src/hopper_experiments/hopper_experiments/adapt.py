@@ -5,8 +5,9 @@ worn after ``episodes_before`` episodes:
 
 * ``unchanged``: the hand-tuned gains throughout;
 * ``gp_ucb``: :class:`~hopper_core.learning.retune.EpisodeRetuner`, its prior a pre-wear sweep in simulation of
-  the healthy robot (every candidate on ``prior_episodes`` starts of the seed's own prior stream), learning from
-  every episode it plays;
+  the healthy robot (every candidate on ``prior_episodes`` starts of the seed's own prior stream) and, with
+  ``--worn-prior``, the same sweep of a generic worn robot (:data:`GENERIC_WEAR`, not a profile measured), observed
+  when its change detector flags the wear; learning from every episode it plays;
 * ``retune``: after the wear, the best fixed gains for the worn robot (the candidate with the best mean over
   ``retune_episodes`` worn starts of another stream, shared by the seeds): what a perfect retune would earn.
 
@@ -44,19 +45,25 @@ from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_core.task.parallel import parallel_map
 from hopper_experiments.experiment_cli import add_backend_options, on_backend
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
-from hopper_experiments.stats import bootstrap_ci
+from hopper_experiments.stats import bootstrap_ci, bootstrap_ratio_ci
 from hopper_experiments.wear import wear_starts
 
 PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of the retune's choice
 PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
 """The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
 won +96 there)."""
+HEALTHY = WearProfile()
+GENERIC_WEAR = WearProfile(spring=0.85, hip_torque=0.75)
+"""The worn robot of the retuner's second prior: weaker in the spring and the hip actuators, the way robots wear,
+with no sensor bias (its sign is not known in advance). Chosen before it was measured and never tuned; it is
+neither of :data:`PROFILES`, which are what the retuner is measured on."""
 
 
 @dataclass(frozen=True)
 class AdaptConfig:
     profiles: tuple[str, ...] = tuple(PROFILES)
-    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    seeds: tuple[int, ...] = tuple(range(10))  # 10, not 5: the share of the retune at 100 episodes is a ratio of
+    # two noisy means (0.78 [0.10, 1.22] on 5 seeds), so it takes more seeds to say anything about 0.8
     episodes_before: int = 100
     episodes_after: int = 100
     horizon: int = 100  # the target: the block ending this many episodes after the wear
@@ -65,11 +72,14 @@ class AdaptConfig:
     retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
     candidates: tuple[Gains, ...] = (HAND_TUNED, *RETUNE_GRID)
+    # the robot of a second sweep, observed at a flagged change; None (the default, by measurement: docs/learning.md)
+    worn_prior: WearProfile | None = None
 
     @classmethod
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
-                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
+                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]),
+                   worn_prior=GENERIC_WEAR)  # the option's path too
 
 
 def cache_file(cache: Path | None, kind: str, key: dict[str, Any] | None) -> Path | None:
@@ -141,19 +151,29 @@ def mean_return(gains: Gains, starts: list, profile: WearProfile) -> float:
     return float(np.mean(returns_of(FixedGainsPolicy(gains), starts, 0, profile)))
 
 
-def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
-    """The pre-wear sweep of one seed (every candidate on ``prior_episodes`` healthy starts), as the JSON that
-    ``hopper_core.learning.retune.sweep_prior`` and the node's ``retune_prior_file`` read."""
+def prior_sweep(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, list]:
+    """A prior sweep of one seed (every candidate on ``prior_episodes`` starts of this robot: the healthy one, or
+    the worn one of ``config.worn_prior``), as the JSON that ``hopper_core.learning.retune.sweep_prior`` and the
+    node's ``retune_prior_file`` and ``retune_worn_prior_file`` read."""
     starts = sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
-    returns = sweep(config.candidates, starts, WearProfile())
+    returns = sweep(config.candidates, starts, robot)
     return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
 
 
-def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, list]) -> dict[str, Any]:
-    """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep."""
-    prior = [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
-             for r in row]
-    learner = EpisodeRetuner(prior, config.retuner, config.candidates)
+def sweep_observations(sweep_data: dict[str, list] | None) -> list[tuple[Gains, float]]:
+    """A prior sweep's JSON as (gains, return) observations (none for None)."""
+    if sweep_data is None:
+        return []
+    return [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
+            for r in row]
+
+
+def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, list],
+               worn_data: dict[str, list] | None = None) -> dict[str, Any]:
+    """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep (and, observed at a
+    flagged change, its sweep of the worn robot of ``config.worn_prior``)."""
+    learner = EpisodeRetuner(sweep_observations(sweep_data), config.retuner, config.candidates,
+                             sweep_observations(worn_data))
     online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
                         config.episodes_before, PROFILES[name])
     played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
@@ -168,10 +188,12 @@ def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_onl
     return returns_of(FixedGainsPolicy(gains), starts, config.episodes_before, PROFILES[name])
 
 
-def prior_key(config: AdaptConfig, seed: int) -> dict[str, Any]:
-    """What a seed's prior sweep depends on (its cache key, with the simulation code)."""
+def prior_key(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, Any]:
+    """What a seed's prior sweep of this robot depends on (its cache key, with the simulation code; the healthy
+    robot's key is the one it had before worn sweeps existed)."""
+    worn = {"wear": robot.changes()} if robot.changes() else {}
     return {"seed": seed, "prior_episodes": config.prior_episodes,
-            "candidates": [g.as_dict() for g in config.candidates]}
+            "candidates": [g.as_dict() for g in config.candidates], **worn}
 
 
 def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
@@ -197,16 +219,16 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
     after = bootstrap_ci(online[:, w:] - unchanged[:, w:])
     pre = bootstrap_ci(online[:, :w] - unchanged[:, :w])
     block = slice(w + h - b, w + h)
-    gain = (online[:, block] - unchanged[:, block]).mean()
-    headroom = (retuned[:, h - b:h] - unchanged[:, block]).mean()
+    share = bootstrap_ratio_ci(online[:, block] - unchanged[:, block], retuned[:, h - b:h] - unchanged[:, block])
+    fraction = "fraction_of_retune_at_100" if h == 100 else f"fraction_of_retune_at_{h}"
     blocks = [float((online[:, w + i:w + i + b] - unchanged[:, w + i:w + i + b]).mean())
               for i in range(0, config.episodes_after, b)]
     return {"n_seeds": len(mine), "wear_profile": PROFILES[name].changes(), "retune_gains": retune.as_dict(),
             "diff_online_vs_unchanged": after.mean, "diff_online_vs_unchanged_ci_low": after.low,
             "diff_online_vs_unchanged_ci_high": after.high,
             "diff_retune_vs_unchanged": float((retuned - unchanged[:, w:]).mean()),
-            "fraction_of_retune_at_100" if h == 100 else f"fraction_of_retune_at_{h}":
-                float(gain / headroom) if headroom > 0 else None,
+            **{k: v if np.isfinite(v) else None for k, v in ((fraction, share.mean), (f"{fraction}_ci_low", share.low),
+                                                              (f"{fraction}_ci_high", share.high))},
             "pre_wear_diff_vs_hand_tuned": pre.mean, "pre_wear_diff_vs_hand_tuned_ci_low": pre.low,
             "pre_wear_diff_vs_hand_tuned_ci_high": pre.high,
             "pre_wear_cost_fraction": float(-pre.mean / unchanged[:, :w].mean()),
@@ -216,15 +238,21 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
             "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks}
 
 
+Sweep = dict[str, list]  # a prior sweep's JSON: its candidates and their returns
+
+
 def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, online: bool = True
-                    ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, dict[str, list]], list[dict[str, Any]]]:
-    """The retune of every profile, the prior sweep of every seed and the runs of every (profile, seed): the
+                    ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, list[Sweep]], list[dict[str, Any]]]:
+    """The retune of every profile, the prior sweeps of every seed (healthy, and worn if ``config.worn_prior``)
+    and the runs of every (profile, seed): the
     fixed gains' (unchanged, retune; cached) and, with ``online``, the retuner's, all in one batch."""
     retunes = choose_retunes(config, workers, cache)
     for name, (gains, _) in retunes.items():
         print(f"{name}: retune {gains}", file=sys.stderr, flush=True)
-    priors = dict(zip(config.seeds, cached_calls(cache, [("prior", prior_key(config, seed), prior_sweep, (config, seed))
-                                                          for seed in config.seeds], workers), strict=True))
+    robots = [HEALTHY] + ([config.worn_prior] if config.worn_prior is not None else [])
+    sweeps = iter(cached_calls(cache, [("prior", prior_key(config, seed, robot), prior_sweep, (config, seed, robot))
+                                       for seed in config.seeds for robot in robots], workers))
+    priors = {seed: [next(sweeps) for _ in robots] for seed in config.seeds}
     pairs = [(name, seed) for name in config.profiles for seed in config.seeds]
     calls = []
     for name, seed in pairs:
@@ -234,7 +262,7 @@ def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, onlin
                   ("retune", {**worn, "gains": retunes[name][0].as_dict()}, fixed_run,
                    (config, name, seed, retunes[name][0], True))]
         if online:  # never kept: the learner is what changes
-            calls.append(("online", None, online_run, (config, name, seed, priors[seed])))
+            calls.append(("online", None, online_run, (config, name, seed, *priors[seed])))
     values = iter(cached_calls(cache, calls, workers))
     runs = [{"profile": name, "seed": seed, "unchanged": next(values), "retune": next(values),
              **(next(values) if online else {})} for name, seed in pairs]
@@ -254,11 +282,15 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
         "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
         "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
         "retune_episodes": config.retune_episodes, "retuner": config.retuner.__dict__,
+        "worn_prior": None if config.worn_prior is None else config.worn_prior.changes(),
         "candidates": len(config.candidates)}, "profiles": profiles}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
     (out_dir / "runs.json").write_text(json.dumps(runs) + "\n")
-    (out_dir / "prior_sweep.json").write_text(json.dumps(priors[config.seeds[0]]) + "\n")
+    first = priors[config.seeds[0]]  # the files the node's retune_prior_file and retune_worn_prior_file read
+    (out_dir / "prior_sweep.json").write_text(json.dumps(first[0]) + "\n")
+    if config.worn_prior is not None:
+        (out_dir / "worn_prior_sweep.json").write_text(json.dumps(first[1]) + "\n")
     (out_dir / "retune_sweep.json").write_text(json.dumps(
         {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
          for name, (_, means) in retunes.items()}) + "\n")
@@ -269,8 +301,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hopper adapt", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/adaptation"))
     parser.add_argument("--profiles", help=f"comma-separated, of {', '.join(PROFILES)} (default: all)")
-    parser.add_argument("--seeds", type=int, help="seeds (default 5)")
+    parser.add_argument("--seeds", type=int, help="seeds (default 10)")
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
+    parser.add_argument("--worn-prior", action="store_true",
+                        help="give the retuner a sweep of a generic worn robot, observed when it flags a change")
     parser.add_argument("--workers", type=int, default=0)
     add_backend_options(parser)
     parser.add_argument("--cache", type=Path, default=Path("results/cache"),
@@ -283,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             parser.error(f"unknown profile {unknown[0]!r}; the profiles are {', '.join(PROFILES)}")
         config = replace(config, profiles=tuple(args.profiles.split(",")))
+    if args.worn_prior:
+        config = replace(config, worn_prior=GENERIC_WEAR)
     if args.seeds is not None:
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")

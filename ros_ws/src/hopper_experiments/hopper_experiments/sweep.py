@@ -5,7 +5,7 @@ experiment of ``hopper adapt`` (every wear profile, every tuning seed: the retun
 the robot worn half-way). Its objective is the mean over profiles of the retuner's return minus the unchanged
 gains' over all episodes, before the wear (exploration's price) and after it (the adaptation) alike.
 
-The sweep tunes on its own seeds (100, 101, ...), never on ``hopper adapt``'s (0 .. 4), so a setting it picks is
+The sweep tunes on its own seeds (100, 101, ...), never on ``hopper adapt``'s (0 .. 9), so a setting it picks is
 then measured on starts it has not seen. What every trial shares (the prior sweeps, the retune's choice, the
 fixed gains' runs) runs once, first, in a few batches on the same Ray instance and is handed to the trials through
 Ray's object store; each trial needs one CPU. The retuner's defaults are one more trial, run first (when the
@@ -31,7 +31,7 @@ from hopper_experiments.adapt import PROFILES, AdaptConfig, adaptation_runs, onl
 from hopper_experiments.experiment_cli import on_backend
 
 TUNING_SEED = 100
-"""The first tuning seed; ``hopper adapt`` measures on seeds 0 .. 4."""
+"""The first tuning seed; ``hopper adapt`` measures on seeds 0 .. 9."""
 
 SPACE: dict[str, tuple[float, float, str]] = {
     "beta": (0.1, 2.0, "log"), "memory": (10.0, 200.0, "log"), "length_scale": (0.1, 0.6, "uniform"),
@@ -93,7 +93,7 @@ def objective(config: AdaptConfig, runs: list[dict[str, Any]]) -> float:
 def trial_result(config: AdaptConfig, params: dict[str, float], shared: dict[str, Any]) -> dict[str, Any]:
     """The retuner with ``params`` on every (profile, seed): the objective and each profile's adapt summary."""
     config = replace(config, retuner=replace(config.retuner, **params))
-    runs = [{**fixed, **online_run(config, fixed["profile"], fixed["seed"], shared["priors"][fixed["seed"]])}
+    runs = [{**fixed, **online_run(config, fixed["profile"], fixed["seed"], *shared["priors"][fixed["seed"]])}
             for fixed in shared["runs"]]
     return {"objective": objective(config, runs),
             "profiles": {name: summarise(config, runs, name, shared["retunes"][name]) for name in config.profiles}}

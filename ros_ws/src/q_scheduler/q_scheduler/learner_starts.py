@@ -37,7 +37,8 @@ def resume(checkpoint: Path | None, load: Callable[[Path], T], log_error) -> T |
 
 
 def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> EpisodeRetuner:
-    """Resume the checkpoint, else start from the prior sweep file, else from the hand-tuned gains alone.
+    """Resume the checkpoint, else start from the prior sweep file, else from the hand-tuned gains alone (with the
+    worn robot's sweep, if given, for a flagged change).
 
     An unreadable checkpoint is moved aside (and said so); an unreadable prior file refuses to start (QFileError)."""
     config = retune_config(values)
@@ -51,7 +52,10 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
     else:
         prior = [(HAND_TUNED, values["retune_prior_return"])]
         source = f"the hand-tuned gains alone at {values['retune_prior_return']:g}"
-    retuner = EpisodeRetuner(prior, config)
+    worn = sweep_prior(Path(values["retune_worn_prior_file"]).expanduser()) if values["retune_worn_prior_file"] else []
+    if worn:
+        source += f", and at a flagged change the worn robot's sweep {values['retune_worn_prior_file']}"
+    retuner = EpisodeRetuner(prior, config, worn_prior=worn)
     sensing = (f"a change of the robot flagged at {config.change_threshold:g} standard errors of its hops, "
                f"then what was before counts {config.forget:g} times noisier" if config.change_threshold
                else "no change detection")

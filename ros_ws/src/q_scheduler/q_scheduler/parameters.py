@@ -52,6 +52,8 @@ PARAMS = [
     ParamSpec("retune_prior_file", "", "retune: the prior sweep (JSON of hopper adapt: candidates and their "
               "returns on the healthy robot); empty = the hand-tuned gains alone, at retune_prior_return",
               read_only=True),
+    ParamSpec("retune_worn_prior_file", "", "retune: a prior sweep of a worn robot (JSON of hopper adapt, "
+              "worn_prior_sweep.json), observed when a change of the robot is flagged; empty = none", read_only=True),
     ParamSpec("retune_prior_return", 450.0, "retune without a prior file: the return assumed for the hand-tuned "
               "gains", -1e6, 1e6, read_only=True),
     ParamSpec("retune_beta", R.beta, "retune: width of the upper bound, posterior standard deviations", 0.0, 10.0),

@@ -14,6 +14,11 @@ how the robot hops (:mod:`hopper_core.learning.change`): when the hop signatures
 made before it counts as ``forget`` times noisier, so the retuner looks again at once instead of waiting for the
 old observations to age.
 
+A flagged change can also bring what is known of worn robots in general: a second sweep in simulation, of a
+robot worn in a generic way (``worn_prior``), observed as of the change's first episode, so the search after the
+wear starts among the gains a worn robot does well with instead of among all of them (a prior from simulated
+damage, as in Cully et al. 2015, here in its simplest form).
+
 It starts from prior observations (a pre-wear sweep: each candidate on a few episodes of the healthy robot, aged
 ``memory`` episodes), so before any wear it plays the best of them and explores little; when the gains in use
 start earning less, their mean drops below that of others that were close, and it tries those. Returns are
@@ -36,7 +41,7 @@ from hopper_core.learning.change import ChangeConfig, ChangeDetector, Hop, hop_s
 from hopper_core.learning.fqi import unit_gains
 from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
 
-RETUNE_VERSION = 2  # 2: the change detector's state and the changes flagged
+RETUNE_VERSION = 3  # 2: the change detector's state and the changes flagged; 3: the prior of a worn robot
 
 RETUNE_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.08, 0.14), (5.0, 10.0, 15.0, 30.0, 45.0),
                                                           (0.05, 0.1, 0.3, 0.7)))
@@ -108,11 +113,13 @@ class EpisodeRetuner(GainsPolicy):
     """One candidate per episode by GP-UCB over aged episode returns; learns from every episode it plays."""
 
     def __init__(self, prior: list[tuple[Gains, float]], config: RetuneConfig = RetuneConfig(),
-                 candidates: tuple[Gains, ...] = RETUNE_GRID) -> None:
+                 candidates: tuple[Gains, ...] = RETUNE_GRID, worn_prior: list[tuple[Gains, float]] = ()) -> None:
         if not prior:
             raise ValueError("EpisodeRetuner needs prior observations (gains, return)")
         self.config = config
-        self.candidates = tuple(dict.fromkeys([*candidates, *(g for g, _ in prior)]))
+        self.candidates = tuple(dict.fromkeys([*candidates, *(g for g, _ in prior), *(g for g, _ in worn_prior)]))
+        # what a worn robot earned with each candidate (a sweep in simulation): observed when a change is flagged
+        self.worn_prior = [(g, float(r)) for g, r in worn_prior]
         self._unit = unit_gains(np.array([g.as_array() for g in self.candidates]))
         self._index = {g: i for i, g in enumerate(self.candidates)}
         self.centre = float(np.mean([r for _, r in prior]))
@@ -202,8 +209,14 @@ class EpisodeRetuner(GainsPolicy):
             self._return = None
             first = self.detector.update(episode, played, hop_signature(self._hops))
             if first is not None:
-                self.changes.append(first)
-                self.current = self._choose()
+                self.changed_at(first)
+
+    def changed_at(self, first: int) -> None:
+        """The robot changed at episode ``first``: what was observed before counts ``forget`` times noisier, the
+        worn robot's prior (if any) is observed as of that episode, and the next choice is made again."""
+        self.changes.append(first)
+        self.observed += [(self._index[g], r, float(first)) for g, r in self.worn_prior]
+        self.current = self._choose()
 
     def take_bound(self, bound: int, reward: float, done: bool, time_ns: int | None = None,
                    state: np.ndarray | None = None) -> bool:
@@ -233,6 +246,8 @@ class EpisodeRetuner(GainsPolicy):
             "gains": gains, "returns": returns, "times": np.array([t for _, _, t in self.observed]),
             "episodes": np.array(self.episodes), "centre": np.array(self.centre),
             "config": np.array(json.dumps(asdict(self.config))), "changes": np.array(self.changes, dtype=int),
+            "worn_gains": np.array([g.as_array() for g, _ in self.worn_prior]).reshape(-1, 3),
+            "worn_returns": np.array([r for _, r in self.worn_prior], dtype=float),
             **{f"detector_{k}": v for k, v in self.detector.arrays().items()}})
 
     @classmethod
@@ -242,7 +257,7 @@ class EpisodeRetuner(GainsPolicy):
         path = Path(path)
         data = read_npz(path, "retuner")
         missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
-                   "detector_reference", "detector_recent"} - set(data)
+                   "detector_reference", "detector_recent", "worn_gains", "worn_returns"} - set(data)
         if missing:
             raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
         if data["version"].shape != () or int(data["version"]) != RETUNE_VERSION:
@@ -250,16 +265,22 @@ class EpisodeRetuner(GainsPolicy):
         n = len(data["returns"])
         if data["gains"].shape != (n, 3) or data["times"].shape != (n,) or data["candidates"].ndim != 2 or n == 0:
             raise QFileError(f"{path}: inconsistent arrays (gains {data['gains'].shape}, returns {(n,)})")
+        if data["worn_gains"].shape != (len(data["worn_returns"]), 3):
+            raise QFileError(f"{path}: inconsistent arrays (worn_gains {data['worn_gains'].shape}, worn_returns "
+                             f"{data['worn_returns'].shape})")
         if not all(np.all(np.isfinite(data[k])) for k in ("candidates", "gains", "returns", "times", "centre",
-                                                          "detector_reference", "detector_recent")):
+                                                          "detector_reference", "detector_recent", "worn_gains",
+                                                          "worn_returns")):
             raise QFileError(f"{path}: non-finite values")
         try:
             saved = RetuneConfig(**json.loads(str(data["config"])))
             candidates = tuple(Gains.from_array(c) for c in data["candidates"])
             observed = [(Gains.from_array(g), float(r)) for g, r in zip(data["gains"], data["returns"], strict=True)]
+            worn = [(Gains.from_array(g), float(r)) for g, r in zip(data["worn_gains"], data["worn_returns"],
+                                                                    strict=True)]
         except (TypeError, ValueError) as exc:
             raise QFileError(f"{path}: {exc}") from None
-        retuner = cls(observed[:1], config or saved, candidates)
+        retuner = cls(observed[:1], config or saved, candidates, worn)
         retuner.observed = [(retuner._index[g], r, float(t)) for (g, r), t in zip(observed, data["times"],
                                                                                    strict=True)]
         retuner.centre, retuner.episodes = float(data["centre"]), int(data["episodes"])
