@@ -26,7 +26,8 @@ def learning_table() -> str:
                     f"| {f['atr']:.1f} ({f['falls']:.1f}) "
                     f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
                     f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
-                    f"| {f['captured_fraction']:.2f} ({f['captured_fraction_on_oracle_subset']:.2f}) | {margins} "
+                    f"| {number(f['captured_fraction'])} ({number(f['captured_fraction_on_oracle_subset'])}) "
+                    f"| {margins} "
                     f"| {f['training_episodes']} |")
     return "\n".join(rows) + f"\n\nWall time {learning['wall_s'] / 60:.1f} min."
 
@@ -49,17 +50,21 @@ def imitation_table() -> str:
                     f"| {f['atr']:.1f} ({f['falls']:.1f}) "
                     f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
                     f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
-                    f"| {f['captured_fraction']:.2f} ({f['captured_fraction_on_oracle_subset']:.2f}) | {per_seed} "
+                    f"| {number(f['captured_fraction'])} ({number(f['captured_fraction_on_oracle_subset'])}) "
+                    f"| {per_seed} "
                     f"| {shrinks} | {f['training_episodes']} ({f['oracle_episodes']}) | {f['wall_s'] / 60:.1f} |")
     return "\n".join(rows)
+
+
+def number(value: float | None) -> str:
+    """A figure of a table, "n/a" where it does not exist (None in the JSON)."""
+    return "n/a" if value is None else f"{value:.2f}"
 
 
 def share(profile: dict) -> str:
     """The share of the retune's gain, with its CI where the summary has one (None: not resolved)."""
     mean, low, high = (profile.get(f"fraction_of_retune_at_100{s}") for s in ("", "_ci_low", "_ci_high"))
-    if mean is None:
-        return "n/a"
-    return f"{mean:.2f}" + (f" [{low:.2f}, {high:.2f}]" if low is not None and high is not None else "")
+    return number(mean) + (f" [{low:.2f}, {high:.2f}]" if None not in (mean, low, high) else "")
 
 
 def adaptation_table(path: Path = ROOT / "results/adaptation/summary.json") -> str:

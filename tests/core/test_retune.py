@@ -176,3 +176,20 @@ def test_a_flagged_change_observes_the_worn_prior_and_the_next_choice_follows_it
     assert again.worn_prior == primed.worn_prior and again.gains == primed.gains
     again.changed_at(40)  # a checkpoint keeps the worn prior for the next change
     assert len(again.observed) == len(primed.observed) + len(worn_prior())
+    assert primed.played[-30:] == [primed._index[g] for g in primed_after] and len(primed.played) == 40  # not
+    # the worn prior's observations
+
+
+def test_a_checkpoint_of_the_format_before_worn_priors_still_resumes(tmp_path):
+    retuner = EpisodeRetuner(healthy_prior())
+    play(retuner, 5, worn_from=10)
+    data = dict(np.load(retuner.save(tmp_path / "v3.npz")))
+    old = {k: v for k, v in data.items() if not k.startswith("worn_")} | {"version": np.array(2)}
+    np.savez(tmp_path / "v2.npz", **old)
+    again = EpisodeRetuner.load(tmp_path / "v2.npz")
+    assert again.worn_prior == [] and again.gains == retuner.gains and again.episodes == 5
+    from hopper_core.learning.qfunction import QFileError
+
+    np.savez(tmp_path / "v1.npz", **(old | {"version": np.array(1)}))
+    with pytest.raises(QFileError, match="retuner format 1, this code reads 2 and 3"):
+        EpisodeRetuner.load(tmp_path / "v1.npz")

@@ -2,6 +2,7 @@
 reads it."""
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -22,8 +23,15 @@ def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
     assert len(runs[0]["gp_ucb"]) == len(runs[0]["unchanged"]) == 8 and len(runs[0]["retune"]) == 4
     prior = sweep_prior(tmp_path / "prior_sweep.json")  # what q_scheduler's retune_prior_file reads
     assert len(prior) == len(AdaptConfig.quick().candidates) and EpisodeRetuner(prior).gains is not None
-    worn = sweep_prior(tmp_path / "worn_prior_sweep.json")  # and its retune_worn_prior_file
+    assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "worn_prior_sweep.json").exists()
+    assert [len(r["gp_ucb_gains"]) for r in runs] == [8]  # one per episode played
+
+
+def test_with_a_worn_prior_it_writes_the_worn_robot_s_sweep_for_the_node(tmp_path):
+    run(replace(AdaptConfig.quick(), worn_prior=GENERIC_WEAR), tmp_path, workers=2)
+    prior, worn = sweep_prior(tmp_path / "prior_sweep.json"), sweep_prior(tmp_path / "worn_prior_sweep.json")
     assert [g for g, _ in worn] == [g for g, _ in prior] and [r for _, r in worn] != [r for _, r in prior]
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
     assert on_disk["config"]["worn_prior"] == GENERIC_WEAR.changes() == {"spring": 0.85, "hip_torque": 0.75}
     assert GENERIC_WEAR not in PROFILES.values()  # the prior's robot is not one the retuner is measured on
 
@@ -39,8 +47,7 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     config, cache = AdaptConfig.quick(), tmp_path / "cache"
     first = run(config, tmp_path / "a", workers=2, cache=cache)
     kinds = sorted(p.name.split("-")[1] for p in cache.glob("adapt-*.json"))
-    assert kinds == ["choice", "prior", "prior", "retune", "unchanged"]  # one profile, one seed: the healthy and
-    # the worn robot's prior sweeps, and one of the rest
+    assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
     unchanged = next(cache.glob("adapt-unchanged-*.json"))
     unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses
     second = run(config, tmp_path / "b", workers=2, cache=cache)

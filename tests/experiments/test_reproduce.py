@@ -112,5 +112,10 @@ def test_a_ratio_interval_covers_the_ratio_and_is_refused_when_the_denominator_i
     assert exact.low == exact.high == pytest.approx(0.8)
     unresolved = bootstrap_ratio_ci(rng.normal(0, 60, (5, 25)), rng.normal(1.0, 60, (5, 25)))
     assert np.isnan(unresolved.low) and np.isnan(unresolved.high)
+    # one case of 200 at -490: a replicate's mean is <= 0 when it draws that case 4 times or more (about 2% of
+    # them, fewer than the tail holds): the interval stays, its low end finite
+    few_below = np.where(np.arange(200) == 0, -490.0, 10.0)[None, :]
+    some = bootstrap_ratio_ci(np.full((1, 200), 8.0), few_below)
+    assert np.isfinite(some.low) and some.low <= some.mean <= some.high
     with pytest.raises(ValueError, match="shapes differ"):
         bootstrap_ratio_ci(np.ones((2, 3)), np.ones((3, 2)))

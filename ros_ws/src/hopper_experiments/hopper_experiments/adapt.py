@@ -78,8 +78,7 @@ class AdaptConfig:
     @classmethod
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
-                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]),
-                   worn_prior=GENERIC_WEAR)  # the option's path too
+                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
 
 
 def cache_file(cache: Path | None, kind: str, key: dict[str, Any] | None) -> Path | None:
@@ -176,7 +175,7 @@ def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, 
                              sweep_observations(worn_data))
     online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
                         config.episodes_before, PROFILES[name])
-    played = [learner.candidates[i].as_dict() for i, _, t in learner.observed if t >= 0]
+    played = [learner.candidates[i].as_dict() for i in learner.played]
     return {"gp_ucb": online, "gp_ucb_changes": learner.changes, "gp_ucb_gains": played}
 
 

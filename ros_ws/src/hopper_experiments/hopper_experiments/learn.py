@@ -160,7 +160,8 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
         summary["scenarios"].setdefault(name, {"learners": {}})["learners"][learner] = r
         print(f"{name}: {learner} minus best fixed {r['diff_vs_best_fixed']:.1f} "
               f"[{r['diff_vs_best_fixed_ci_low']:.1f}, {r['diff_vs_best_fixed_ci_high']:.1f}], "
-              f"captured {r['captured_fraction']}", file=sys.stderr, flush=True)
+              f"captured {'n/a' if r['captured_fraction'] is None else format(r['captured_fraction'], '.2f')}",
+              file=sys.stderr, flush=True)
         about = {"n_seeds": len(config.seeds), "wall_s": round(time.perf_counter() - start, 1),
                  "config": replace(config).__dict__ | {"scenarios": list(config.scenarios),
                                                        "seeds": list(config.seeds)}}

@@ -64,7 +64,10 @@ def bootstrap_ratio_ci(numerator: np.ndarray, denominator: np.ndarray, n_boot: i
         return Interval(ratio, float("nan"), float("nan"))
     ratios = np.where(np.isnan(ratios), -np.inf, ratios)  # a replicate with no gain to share counts as the lowest
     # order statistics, not interpolation (which would mix an infinite replicate into a finite end)
-    return percentile_interval(ratio, ratios, level, "inverted_cdf")
+    interval = percentile_interval(ratio, ratios, level, "inverted_cdf")
+    if not np.isfinite(interval.low):  # as many unresolved replicates as the tail holds
+        return Interval(ratio, float("nan"), float("nan"))
+    return interval
 
 
 @dataclass(frozen=True)

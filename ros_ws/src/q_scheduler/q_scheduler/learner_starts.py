@@ -44,7 +44,8 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
     config = retune_config(values)
     if (retuner := resume(checkpoint, lambda path: EpisodeRetuner.load(path, config), log_error)) is not None:
         log_info(f"retune resumed from checkpoint {checkpoint}: {retuner.episodes} episodes, "
-                 f"{len(retuner.observed)} observations; next gains {retuner.gains}")
+                 f"{len(retuner.observed)} observations, a worn prior of {len(retuner.worn_prior)}; next gains "
+                 f"{retuner.gains} (the prior files are not read: the checkpoint holds what they gave)")
         return retuner
     if values["retune_prior_file"]:
         prior = sweep_prior(Path(values["retune_prior_file"]).expanduser())

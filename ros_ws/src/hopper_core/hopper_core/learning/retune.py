@@ -125,6 +125,7 @@ class EpisodeRetuner(GainsPolicy):
         self.centre = float(np.mean([r for _, r in prior]))
         self.observed: list[tuple[int, float, float]] = [(self._index[g], r, -config.memory) for g, r in prior]
         self.episodes = 0  # episodes played (the age of the prior is counted from the first)
+        self.played: list[int] = []  # the candidate of each episode this object has learned from (not saved)
         self.detector = ChangeDetector(config.change_config)
         self.changes: list[int] = []  # the first episode of each change of the robot flagged
         self.last_values: np.ndarray | None = None
@@ -174,6 +175,7 @@ class EpisodeRetuner(GainsPolicy):
         if not np.isfinite(episode_return):
             raise ValueError(f"episode return must be finite, got {episode_return!r}")
         self.observed.append((self._index[gains], float(episode_return), float(self.episodes)))
+        self.played.append(self._index[gains])
         self.episodes += 1
         self.current = self._choose()
 
@@ -256,12 +258,17 @@ class EpisodeRetuner(GainsPolicy):
         naming what is wrong with the file."""
         path = Path(path)
         data = read_npz(path, "retuner")
-        missing = {"version", "candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
+        if "version" not in data:
+            raise QFileError(f"{path}: not a retuner file (missing version)")
+        if data["version"].shape != () or int(data["version"]) not in (2, RETUNE_VERSION):
+            raise QFileError(f"{path}: retuner format {data['version'].tolist()!r}, this code reads 2 and "
+                             f"{RETUNE_VERSION}")
+        if int(data["version"]) == 2:  # before worn priors: none
+            data = {**data, "worn_gains": np.empty((0, 3)), "worn_returns": np.empty(0)}
+        missing = {"candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
                    "detector_reference", "detector_recent", "worn_gains", "worn_returns"} - set(data)
         if missing:
             raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
-        if data["version"].shape != () or int(data["version"]) != RETUNE_VERSION:
-            raise QFileError(f"{path}: retuner format {data['version']!r}, this code reads {RETUNE_VERSION}")
         n = len(data["returns"])
         if data["gains"].shape != (n, 3) or data["times"].shape != (n,) or data["candidates"].ndim != 2 or n == 0:
             raise QFileError(f"{path}: inconsistent arrays (gains {data['gains'].shape}, returns {(n,)})")
