@@ -36,7 +36,7 @@ import numpy as np
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
-from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig
+from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig, sweep_observations
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
 from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
@@ -159,20 +159,12 @@ def prior_sweep(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) ->
     return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
 
 
-def sweep_observations(sweep_data: dict[str, list] | None) -> list[tuple[Gains, float]]:
-    """A prior sweep's JSON as (gains, return) observations (none for None)."""
-    if sweep_data is None:
-        return []
-    return [(Gains(**g), float(r)) for g, row in zip(sweep_data["candidates"], sweep_data["returns"], strict=True)
-            for r in row]
-
-
 def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, list],
                worn_data: dict[str, list] | None = None) -> dict[str, Any]:
     """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep (and, observed at a
     flagged change, its sweep of the worn robot of ``config.worn_prior``)."""
     learner = EpisodeRetuner(sweep_observations(sweep_data), config.retuner, config.candidates,
-                             sweep_observations(worn_data))
+                             sweep_observations(worn_data) if worn_data is not None else [])
     online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
                         config.episodes_before, PROFILES[name])
     played = [learner.candidates[i].as_dict() for i in learner.played]
@@ -243,8 +235,8 @@ Sweep = dict[str, list]  # a prior sweep's JSON: its candidates and their return
 def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, online: bool = True
                     ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, list[Sweep]], list[dict[str, Any]]]:
     """The retune of every profile, the prior sweeps of every seed (healthy, and worn if ``config.worn_prior``)
-    and the runs of every (profile, seed): the
-    fixed gains' (unchanged, retune; cached) and, with ``online``, the retuner's, all in one batch."""
+    and the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached) and, with ``online``, the
+    retuner's, all in one batch."""
     retunes = choose_retunes(config, workers, cache)
     for name, (gains, _) in retunes.items():
         print(f"{name}: retune {gains}", file=sys.stderr, flush=True)

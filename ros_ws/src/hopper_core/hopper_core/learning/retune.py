@@ -300,11 +300,16 @@ class EpisodeRetuner(GainsPolicy):
         return retuner
 
 
+def sweep_observations(data: dict[str, list]) -> list[tuple[Gains, float]]:
+    """A prior sweep (``{"candidates": [gains as dicts], "returns": [[return per start] per candidate]}``) as
+    (gains, return) observations."""
+    return [(Gains(**g), float(r)) for g, returns in zip(data["candidates"], data["returns"], strict=True)
+            for r in returns]
+
+
 def sweep_prior(path: Path) -> list[tuple[Gains, float]]:
     """A prior sweep written by ``hopper adapt`` (JSON: candidates and their returns on the healthy robot)."""
     try:
-        data = json.loads(Path(path).read_text())
-        return [(Gains(**g), float(r)) for g, returns in zip(data["candidates"], data["returns"], strict=True)
-                for r in returns]
+        return sweep_observations(json.loads(Path(path).read_text()))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise QFileError(f"{path}: not a prior sweep ({type(exc).__name__}: {exc})") from None
