@@ -5,7 +5,7 @@ import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.fqi import unit_gains
-from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig, gp_posterior
+from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig, gp_posterior, pooled
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import Scenario
 
@@ -19,6 +19,20 @@ def test_the_posterior_interpolates_the_data_and_is_unsure_far_from_them():
     assert sd[0] < 0.01 and sd[1] < 0.01
     assert abs(mean[2]) < 0.1  # halfway: the two pull alike
     assert 1.9 < sd[3] <= 2.0  # far from both: the prior's sd
+
+
+def test_pooling_observations_of_the_same_candidate_leaves_the_posterior_as_it_was():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(size=(4, 3))
+    index = rng.integers(0, 4, 40)  # 40 observations of 4 candidates, some from a prior sweep
+    from_prior = rng.uniform(size=40) < 0.5
+    y, noise_var = rng.normal(size=40), rng.uniform(0.5, 3.0, 40)
+    settings = dict(length_scale=0.3, amplitude=1.0, level_sd=0.5, prior_offset_sd=0.7)
+    whole = gp_posterior(x[index], y, noise_var, x, **settings, from_prior=from_prior.astype(float))
+    group, mean, var, prior = pooled(index, from_prior, y, noise_var)
+    assert len(group) <= 8  # one observation per candidate and source
+    np.testing.assert_allclose(gp_posterior(x[group], mean, var, x, **settings, from_prior=prior.astype(float)),
+                               whole, rtol=0, atol=1e-9)
 
 
 def landscape(gains: Gains, worn: bool) -> float:

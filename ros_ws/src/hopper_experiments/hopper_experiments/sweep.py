@@ -34,7 +34,7 @@ TUNING_SEED = 100
 """The first tuning seed; ``hopper adapt`` measures on seeds 0 .. 9."""
 
 SPACE: dict[str, tuple[float, float, str]] = {
-    "beta": (0.1, 2.0, "log"), "memory": (10.0, 200.0, "log"), "length_scale": (0.1, 0.6, "uniform"),
+    "beta": (0.01, 2.0, "log"), "memory": (10.0, 200.0, "log"), "length_scale": (0.1, 0.6, "uniform"),
     "forget": (1.0, 50.0, "log"), "change_threshold": (3.0, 10.0, "uniform"), "change_reference": (5, 30, "int")}
 """The default search space: RetuneConfig field -> (low, high, how: log, uniform, or int for integer fields,
 both ends included)."""

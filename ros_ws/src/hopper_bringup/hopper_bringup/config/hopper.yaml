@@ -70,7 +70,7 @@ q_scheduler:
     retune_prior_file: ""     # a prior sweep (JSON); empty: the hand-tuned gains alone at retune_prior_return
     retune_worn_prior_file: ""  # a prior sweep of a worn robot (JSON), observed at a flagged change; empty: none
     retune_prior_return: 450.0
-    retune_beta: 0.5          # width of the upper bound, posterior sds
+    retune_beta: 0.05         # width of the upper bound, posterior sds
     retune_memory: 50.0       # episodes after which an observation's noise variance has doubled
     retune_change_threshold: 5.0  # hop-signature shift (standard errors) that flags a change of the robot; 0 = never
-    retune_forget: 10.0       # then what was observed before counts this many times noisier
+    retune_forget: 2.0        # then what was observed before counts this many times noisier

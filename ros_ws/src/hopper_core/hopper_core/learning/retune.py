@@ -51,7 +51,9 @@ softer attitude servo a weak hip needs (kp_att 5-15)."""
 
 @dataclass(frozen=True)
 class RetuneConfig:
-    beta: float = 0.5  # width of the upper bound, in posterior sds (1.0 explored too long: docs/learning.md)
+    # 0.05 and 2 by replays on measured landscapes (tools/retune_replay.py, docs/learning.md): 0.5 and 10 explored
+    # and forgot so much that the share of the retune 76-100 episodes after a wear was about half, in expectation
+    beta: float = 0.05  # width of the upper bound, in posterior sds
     memory: float = 50.0  # episodes after which an observation's noise variance has doubled
     length_scale: float = 0.3  # of the kernel, in unit gains (a third of a safe range)
     amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
@@ -61,8 +63,8 @@ class RetuneConfig:
     level_sd: float = 0.0  # prior sd of the return level of every candidate at once (learned from the episodes)
     prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
-    # on by measurement (docs/learning.md): default wear +14.1 -> +20.6 over the unchanged gains, no false alarm
-    forget: float = 10.0  # noise-variance factor of what was observed before a flagged change (1 = keep it)
+    # the detector on by measurement (docs/learning.md): default wear +14.1 -> +20.6 over the unchanged gains
+    forget: float = 2.0  # noise-variance factor of what was observed before a flagged change (1 = keep it)
     change_threshold: float = 5.0  # standard errors of the hop signature that flag a change; 0 = never
     change_window: int = 3  # episodes whose signatures are compared with the reference
     change_reference: int = 20  # episodes that set the reference after a change (or the start)
@@ -109,6 +111,19 @@ def gp_posterior(x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, query: np.
     return cross @ alpha, np.sqrt(var)
 
 
+def pooled(index: np.ndarray, from_prior: np.ndarray, y: np.ndarray, noise_var: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Observations of the same candidate (and the same source, prior or robot) as one: their precision-weighted
+    mean, with noise variance 1 / sum(1 / variance). Exact for the posterior (their noise is independent and they
+    share f(x) and any offset), and it keeps the model's size at the candidates' count however long the robot
+    runs: (index, y, noise variance, from_prior) per group."""
+    groups, which = np.unique(np.stack([index, from_prior.astype(int)], axis=1), axis=0, return_inverse=True)
+    which = which.ravel()
+    precision = np.bincount(which, weights=1.0 / noise_var, minlength=len(groups))
+    mean = np.bincount(which, weights=y / noise_var, minlength=len(groups)) / precision
+    return groups[:, 0], mean, 1.0 / precision, groups[:, 1].astype(bool)
+
+
 class EpisodeRetuner(GainsPolicy):
     """One candidate per episode by GP-UCB over aged episode returns; learns from every episode it plays."""
 
@@ -146,9 +161,9 @@ class EpisodeRetuner(GainsPolicy):
         idx = np.array([i for i, _, _ in self.observed])
         y = (np.array([r for _, r, _ in self.observed]) - self.centre) / c.scale
         times = np.array([t for _, _, t in self.observed])
-        from_prior = (times < 0).astype(float)
-        mean, sd = gp_posterior(self._unit[idx], y, self.noise_variances(times), self._unit, c.length_scale,
-                                c.amplitude, c.level_sd, c.prior_offset_sd, from_prior)
+        idx, y, noise_var, from_prior = pooled(idx, times < 0, y, self.noise_variances(times))
+        mean, sd = gp_posterior(self._unit[idx], y, noise_var, self._unit, c.length_scale, c.amplitude, c.level_sd,
+                                c.prior_offset_sd, from_prior.astype(float))
         return self.centre + c.scale * mean, c.scale * sd
 
     def noise_variances(self, times: np.ndarray) -> np.ndarray:
