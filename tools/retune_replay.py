@@ -1,16 +1,19 @@
 """How the retuner's settings were chosen: the retuner replayed on measured landscapes, hundreds of runs a minute.
 
-A landscape is every candidate's return on the same N starts of one robot (the healthy one, and each wear profile
-of ``make adapt``), simulated once (``--sweep``, about 10 min on two cores) into
+A landscape is every candidate's return on the same N starts of one robot (the healthy one, a generic worn one and
+each wear profile of ``make adapt``), simulated once (``--sweep``, about 13 min on two cores) into
 ``results/adaptation/landscapes.json``; its starts are the stream of the retune's choice, not those ``make adapt``
-measures on. A replay run draws the retuner's prior sweep (every candidate on 10 of the healthy landscape's
-starts), then plays 100 healthy and 100 worn episodes, each return a random start's entry of the candidate played.
-The change detector is not simulated: the change is flagged on the first worn episode (``--flag 100``), or never
+measures on. A replay run splits the starts: on 10 of them the retuner's prior sweep (every candidate, healthy
+robot; the generic worn robot's too for a worn prior), on the other N - 10 its 100 healthy and 100 worn episodes,
+each return a random one of those starts' entries for the candidate played. The change detector is not simulated:
+the change is flagged after the first worn episode (``--flag 100``; the real detector needs at least 3) or never
 (``--flag none``), the two ends of what the detector does in ``make adapt``.
 
-Per setting and profile, by the landscape's means (so a run's luck with the starts does not count): the expected
-share of the best candidate's gain over the hand-tuned gains in episodes 76-100 after the wear and over all 100,
-and, before the wear, the played candidates' healthy mean minus the hand-tuned gains'. Prints a Markdown table.
+Per setting and profile, by the landscape's means on each run's episode starts (so a run's luck with the starts
+does not count): the share of the best candidate's gain over the hand-tuned gains that the candidates played earn
+in episodes 76-100 after the wear and over all 100 (ratios of sums over runs; the best is the best on those same
+starts, so the share is if anything understated), and, before the wear, the played candidates' healthy mean minus
+the hand-tuned gains'. Prints a Markdown table.
 Usage: .venv/bin/python tools/retune_replay.py [--sweep] [--runs R] [--flag 100|none] [--workers K]
 """
 
@@ -20,7 +23,8 @@ import argparse
 import json
 import os
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices in each worker: one thread is ten times faster
+if __name__ == "__main__":  # small matrices in each worker: one thread is ten times faster
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +36,7 @@ from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_co
 from hopper_core.task.parallel import parallel_map
 from hopper_experiments.adapt import GENERIC_WEAR, HEALTHY, PRIOR_SEED, PROFILES, AdaptConfig, sweep
 
-LANDSCAPES = Path("results/adaptation/landscapes.json")
+LANDSCAPES = Path(__file__).resolve().parents[1] / "results" / "adaptation" / "landscapes.json"
 SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the generic worn robot's sweep at the flag
     "beta 0.5, forget 10 (before)": {"beta": 0.5, "forget": 10.0},
     "beta 0.5, forget 10, worn prior": {"beta": 0.5, "forget": 10.0, "worn_prior": True},
@@ -43,6 +47,7 @@ SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the ge
     "beta 0.05, forget 2 (the default)": {"beta": 0.05, "forget": 2.0},
     "beta 0.05, forget 2, worn prior": {"beta": 0.05, "forget": 2.0, "worn_prior": True},
     "beta 0, forget 2": {"beta": 0.0, "forget": 2.0},
+    "beta 0.05, forget 2, prior offset sd 0.5": {"beta": 0.05, "forget": 2.0, "prior_offset_sd": 0.5},
 }
 EPISODES, PRIOR_STARTS = 100, 10  # before and after the wear; per candidate in the prior sweep
 
@@ -64,35 +69,55 @@ def _sweep_one(job: tuple) -> list[float]:
     return sweep((gains,), ics, robot)[0].tolist()
 
 
-def replay(job: tuple) -> list[int]:
-    """One run: the candidates the retuner played in each of the 200 episodes."""
+def replay(job: tuple) -> tuple[list[int], list[int]]:
+    """One run: the candidates the retuner played in each of the 200 episodes, and the starts its prior sweep
+    was drawn from (the episodes are drawn from the others, so the prior says nothing of the starts played)."""
     config, candidates, healthy, worn, seed, flag, generic = job
     rng = np.random.default_rng(seed)
-    prior_starts = rng.choice(healthy.shape[1], PRIOR_STARTS, replace=False)
+    order = rng.permutation(healthy.shape[1])
+    prior_starts, play_starts = order[:PRIOR_STARTS], order[PRIOR_STARTS:]
     prior = [(g, float(healthy[i, j])) for i, g in enumerate(candidates) for j in prior_starts]
-    worn_starts = np.random.default_rng([seed, 1]).choice(healthy.shape[1], PRIOR_STARTS, replace=False)
     worn_prior = [] if generic is None else [(g, float(generic[i, j])) for i, g in enumerate(candidates)
-                                             for j in worn_starts]  # its own stream: the episodes stay the same
+                                             for j in prior_starts]
     retuner = EpisodeRetuner(prior, config, candidates, worn_prior)
+    if retuner.candidates != candidates:
+        raise ValueError("the landscape's candidates must be distinct (the retuner's index is a row)")
     played = []
     for episode in range(2 * EPISODES):
         robot = healthy if episode < EPISODES else worn
         i = retuner.current
         played.append(i)
-        retuner.observe(candidates[i], float(robot[i, rng.integers(robot.shape[1])]))
+        retuner.observe(candidates[i], float(robot[i, rng.choice(play_starts)]))
         if flag and episode == EPISODES:
             retuner.changed_at(EPISODES)
-    return played
+    return played, sorted(int(j) for j in prior_starts)
 
 
-def shares(played: np.ndarray, healthy: np.ndarray, worn: np.ndarray) -> dict[str, float]:
-    """Means over runs of the expected shares after the wear and the healthy difference before it."""
-    h, w = healthy.mean(axis=1), worn.mean(axis=1)  # candidate 0 is the hand-tuned gains
-    gain = w.max() - w[0]
-    late = (w[played[:, 2 * EPISODES - 25:]].mean(axis=1) - w[0]) / gain
-    after = (w[played[:, EPISODES:]].mean(axis=1) - w[0]) / gain
-    return {"late": late.mean(), "late_se": late.std(ddof=1) / np.sqrt(len(late)), "after": after.mean(),
-            "before": (h[played[:, :EPISODES]].mean(axis=1) - h[0]).mean()}
+def shares(runs: list[tuple[list[int], list[int]]], healthy: np.ndarray, worn: np.ndarray,
+           hand_tuned: int = 0, resamples: int = 500) -> dict[str, float]:
+    """Over runs, by the landscape's means on each run's episode starts: the share of the best candidate's gain
+    over the hand-tuned gains that the candidates played earn after the wear (a ratio of means over runs, with a
+    bootstrap standard error), and the healthy difference before it. The best is the best on the same starts, the
+    largest gain there is, so the share is if anything understated."""
+    late, after, gain, before = [], [], [], []
+    for played, prior_starts in runs:
+        starts = np.setdiff1d(np.arange(worn.shape[1]), prior_starts)
+        w, h, p = worn[:, starts].mean(axis=1), healthy[:, starts].mean(axis=1), np.asarray(played)
+        late.append(w[p[2 * EPISODES - 25:]].mean() - w[hand_tuned])
+        after.append(w[p[EPISODES:]].mean() - w[hand_tuned])
+        gain.append(w.max() - w[hand_tuned])
+        before.append(h[p[:EPISODES]].mean() - h[hand_tuned])
+    late, after, gain = np.array(late), np.array(after), np.array(gain)
+    pick = np.random.default_rng(0).integers(len(runs), size=(resamples, len(runs)))
+    return {"late": late.sum() / gain.sum(), "after": after.sum() / gain.sum(), "before": float(np.mean(before)),
+            "late_se": float(np.std(late[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1))}
+
+
+def distinct(candidates: tuple[Gains, ...], land: dict[str, np.ndarray]
+             ) -> tuple[tuple[Gains, ...], dict[str, np.ndarray]]:
+    """The candidates without repeats (the hand-tuned gains are also on the grid) and their landscape rows."""
+    keep = [candidates.index(g) for g in dict.fromkeys(candidates)]
+    return tuple(candidates[i] for i in keep), {name: rows[keep] for name, rows in land.items()}
 
 
 def main() -> None:
@@ -106,8 +131,8 @@ def main() -> None:
     if args.sweep or not LANDSCAPES.is_file():
         LANDSCAPES.write_text(json.dumps(make_landscapes(args.starts, args.workers)) + "\n")
     data = json.loads(LANDSCAPES.read_text())
-    candidates = tuple(Gains(**g) for g in data["candidates"])
-    land = {name: np.array(rows) for name, rows in data["returns"].items()}
+    candidates, land = distinct(tuple(Gains(**g) for g in data["candidates"]),
+                                {name: np.array(rows) for name, rows in data["returns"].items()})
     print(f"change flagged: {'at the first worn episode' if args.flag == '100' else 'never'}; {args.runs} runs each\n")
     print("| setting | " + " | ".join(f"{p}: share at 76-100 | {p}: share over 100" for p in PROFILES)
           + " | before the wear, minus hand-tuned |")
@@ -120,9 +145,9 @@ def main() -> None:
         for name in PROFILES:
             jobs = [(config, candidates, land["healthy"], land[name], seed, args.flag == "100", generic)
                     for seed in range(args.runs)]
-            s = shares(np.array(parallel_map(replay, jobs, args.workers)), land["healthy"], land[name])
+            s = shares(parallel_map(replay, jobs, args.workers), land["healthy"], land[name])
             cells += [f"{s['late']:.2f} +- {s['late_se']:.2f}", f"{s['after']:.2f}"]
-        print(f"| {label} | " + " | ".join(cells) + f" | {s['before']:+.1f} |", flush=True)
+        print(f"| {label} | " + " | ".join(cells) + f" | {s['before']:+.1f} |", flush=True)  # alike per profile
 
 
 if __name__ == "__main__":

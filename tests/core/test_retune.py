@@ -30,7 +30,7 @@ def test_pooling_observations_of_the_same_candidate_leaves_the_posterior_as_it_w
     settings = dict(length_scale=0.3, amplitude=1.0, level_sd=0.5, prior_offset_sd=0.7)
     whole = gp_posterior(x[index], y, noise_var, x, **settings, from_prior=from_prior.astype(float))
     group, mean, var, prior = pooled(index, from_prior, y, noise_var)
-    assert len(group) <= 8  # one observation per candidate and source
+    assert len(group) == len({(i, f) for i, f in zip(index, from_prior, strict=True)})  # one per candidate and source
     np.testing.assert_allclose(gp_posterior(x[group], mean, var, x, **settings, from_prior=prior.astype(float)),
                                whole, rtol=0, atol=1e-9)
 

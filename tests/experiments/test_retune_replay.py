@@ -4,6 +4,7 @@ import importlib.util
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.retune import RetuneConfig
@@ -16,22 +17,33 @@ _spec.loader.exec_module(replay_tool)
 CANDIDATES = (HAND_TUNED, Gains(0.08, 15.0, 0.7), Gains(0.14, 45.0, 0.7))
 
 
-def test_shares_score_the_candidates_played_by_the_landscape_means():
-    healthy = np.array([[480.0, 480.0], [470.0, 470.0], [300.0, 300.0]])
-    worn = np.array([[400.0, 400.0], [480.0, 480.0], [200.0, 200.0]])
-    always_best = np.array([[0] * 100 + [1] * 100] * 2)  # the hand-tuned gains before the wear, the worn best after
-    s = replay_tool.shares(always_best, healthy, worn)
-    assert s["late"] == s["after"] == 1.0 and s["before"] == 0.0 and s["late_se"] == 0.0
-    never_moved = np.zeros((2, 200), dtype=int)
-    assert replay_tool.shares(never_moved, healthy, worn)["after"] == 0.0
+def test_shares_score_the_candidates_played_on_the_starts_the_prior_did_not_see():
+    healthy = np.array([[480.0] * 4, [470.0] * 4, [300.0] * 4])
+    worn = np.array([[400.0, 400.0, 0.0, 0.0], [480.0, 480.0, 0.0, 0.0], [200.0] * 4])  # starts 2, 3: the prior's
+    best_from_76 = [0] * 175 + [1] * 25  # the hand-tuned gains until episode 175, then the worn best
+    s = replay_tool.shares([(best_from_76, [2, 3])] * 2, healthy, worn)
+    assert s["late"] == 1.0 and s["after"] == 0.25 and s["before"] == 0.0 and s["late_se"] == 0.0
+    assert replay_tool.shares([([0] * 200, [2, 3])] * 2, healthy, worn)["after"] == 0.0
 
 
 def test_a_replayed_retuner_leaves_the_hand_tuned_gains_when_the_wear_makes_them_fall():
     starts = np.arange(20)
     healthy = np.array([480.0 + 0 * starts, 470.0 + 0 * starts, 300.0 + 0 * starts])
     worn = np.array([np.where(starts % 2 == 0, 60.0, 480.0), 470.0 + 0 * starts, 200.0 + 0 * starts])
-    played = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, True, None))
-    assert len(played) == 200 and set(played[:100]) == {0}  # the best of the prior, no exploring
+    played, prior_starts = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, True, None))
+    assert len(played) == 200 and len(prior_starts) == replay_tool.PRIOR_STARTS
+    assert set(played[:100]) == {0}  # the best of the prior, no exploring
     assert played[-25:].count(1) >= 20  # after the wear: the candidate that does not fall
-    flagged_never = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, False, None))
-    assert flagged_never[-25:].count(1) >= 20  # from returns alone too, within 100 episodes
+    never, _ = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, False, None))
+    assert never[-25:].count(1) >= 20  # from returns alone too, within 100 episodes
+    primed, _ = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, False, worn))
+    assert primed == never  # a worn prior is only seen at a flag, and its draws leave the episodes alone
+
+
+def test_repeated_candidates_are_refused_or_dropped_with_their_rows():
+    repeated = (*CANDIDATES, HAND_TUNED)
+    land = np.arange(8.0).reshape(4, 2)
+    with pytest.raises(ValueError, match="distinct"):
+        replay_tool.replay((RetuneConfig(), repeated, land, land, 0, True, None))
+    candidates, rows = replay_tool.distinct(repeated, {"healthy": land})
+    assert candidates == CANDIDATES and rows["healthy"].tolist() == land[:3].tolist()

@@ -11,7 +11,7 @@ in its simplest form). Every episode plays the candidate of highest upper bound 
 
 A wear that costs the gains in use little shows in their returns only after hundreds of episodes, but at once in
 how the robot hops (:mod:`hopper_core.learning.change`): when the hop signatures flag a change, every observation
-made before it counts as ``forget`` times noisier, so the retuner looks again at once instead of waiting for the
+made before it counts as ``forget`` times noisier, so the retuner looks again sooner instead of waiting for the
 old observations to age.
 
 A flagged change can also bring what is known of worn robots in general: a second sweep in simulation, of a
@@ -64,6 +64,7 @@ class RetuneConfig:
     prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
     # the detector on by measurement (docs/learning.md): default wear +14.1 -> +20.6 over the unchanged gains
+    # (measured with forget 10 and beta 0.5)
     forget: float = 2.0  # noise-variance factor of what was observed before a flagged change (1 = keep it)
     change_threshold: float = 5.0  # standard errors of the hop signature that flag a change; 0 = never
     change_window: int = 3  # episodes whose signatures are compared with the reference
