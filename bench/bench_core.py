@@ -130,16 +130,14 @@ def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.
 
 def retune_latency_ms(episodes: int = 200, seed: int = 0) -> tuple[float, float]:
     """The episode retuner's learning step (one episode's return in, the next episode's gains out) with a
-    pre-wear prior of 183 observations and up to ``episodes`` more: median and p99. Its per-bound decision is a
-    lookup."""
+    pre-wear prior of 180 observations (the grid holds the hand-tuned gains) and up to ``episodes`` more: median
+    and p99. Its per-bound decision is a lookup."""
     import numpy as np
 
-    from hopper_core.control.gains import HAND_TUNED
     from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner
 
     rng = np.random.default_rng(seed)
-    candidates = (HAND_TUNED, *RETUNE_GRID)
-    retuner = EpisodeRetuner([(g, float(rng.normal(450, 30))) for g in candidates for _ in range(3)])
+    retuner = EpisodeRetuner([(g, float(rng.normal(450, 30))) for g in RETUNE_GRID for _ in range(3)])
     return timed_ms([lambda: retuner.observe(retuner.gains, float(rng.normal(450, 30))) for _ in range(episodes)])
 
 

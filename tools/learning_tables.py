@@ -61,9 +61,9 @@ def number(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
 
-def share(profile: dict) -> str:
+def share(profile: dict, key: str = "fraction_of_retune_at_100") -> str:
     """The share of the retune's gain, with its CI where the summary has one (None: not resolved)."""
-    mean, low, high = (profile.get(f"fraction_of_retune_at_100{s}") for s in ("", "_ci_low", "_ci_high"))
+    mean, low, high = (profile.get(f"{key}{s}") for s in ("", "_ci_low", "_ci_high"))
     return number(mean) + (f" [{low:.2f}, {high:.2f}]" if None not in (mean, low, high) else "")
 
 
@@ -71,8 +71,8 @@ def adaptation_table(path: Path = ROOT / "results/adaptation/summary.json") -> s
     summary = json.loads(path.read_text())
     rows = ["| wear profile | unchanged, after (hand-tuned before) | GP-UCB after | retune after (its gains) "
             "| GP-UCB minus unchanged, paired | share of the retune's gain, episodes 76-100 "
-            "| before the wear, minus hand-tuned |",
-            "|---|---:|---:|---:|---:|---:|---:|"]
+            "| share reached at 100, held out | before the wear, minus hand-tuned |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, p in summary["profiles"].items():
         g = p["retune_gains"]
         wear = ", ".join(f"{k} {v:g}" for k, v in p["wear_profile"].items())
@@ -80,7 +80,8 @@ def adaptation_table(path: Path = ROOT / "results/adaptation/summary.json") -> s
                     f"| {p['return_online_after']:.1f} | {p['return_retune_after']:.1f} ({g['k_foot']:g}, "
                     f"{g['kp_att']:g}, {g['kd_att']:g}) | {p['diff_online_vs_unchanged']:+.1f} "
                     f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}] "
-                    f"| {share(p)} | {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
+                    f"| {share(p)} | {share(p, 'fraction_of_retune_reached')} "
+                    f"| {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
                     f"[{p['pre_wear_diff_vs_hand_tuned_ci_low']:.1f}, "
                     f"{p['pre_wear_diff_vs_hand_tuned_ci_high']:.1f}] |")
     return "\n".join(rows) + f"\n\nWall time {summary['wall_s'] / 60:.1f} min."

@@ -6,8 +6,9 @@ from dataclasses import replace
 
 import pytest
 
-from hopper_core.learning.retune import EpisodeRetuner, sweep_prior
-from hopper_experiments.adapt import GENERIC_WEAR, PROFILES, AdaptConfig, main, run
+from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, sweep_prior
+from hopper_experiments.adapt import GENERIC_WEAR, PROFILES, AdaptConfig, main, reached_summary, run
 
 
 def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
@@ -25,6 +26,32 @@ def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
     assert len(prior) == len(AdaptConfig.quick().candidates) and EpisodeRetuner(prior).gains is not None
     assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "worn_prior_sweep.json").exists()
     assert [len(r["gp_ucb_gains"]) for r in runs] == [8]  # one per episode played
+    assert Gains(**runs[0]["gp_ucb_reached"]) in AdaptConfig.quick().candidates  # what it plays after the horizon
+    assert p["held_out_episodes"] == 2 and p["reached_gains"] == [runs[0]["gp_ucb_reached"]]
+    low, mean, high = (p[f"diff_reached_vs_unchanged{s}"] for s in ("_ci_low", "", "_ci_high"))
+    assert low <= mean <= high
+
+
+def test_the_share_reached_is_the_mean_gain_of_the_seeds_gains_over_the_retune_s_on_the_same_starts():
+    retune, other = RETUNE_GRID[0], RETUNE_GRID[1]
+    held_out = {HAND_TUNED: [400.0, 0.0, 450.0], retune: [440.0, 30.0, 470.0], other: [420.0, 0.0, 470.0]}
+    runs = [{"gp_ucb_reached": g.as_dict()} for g in (retune, other, HAND_TUNED, retune)]
+    p = reached_summary(runs, retune, held_out)
+    assert p["diff_retune_vs_unchanged_held_out"] == pytest.approx(30.0)
+    assert p["diff_reached_vs_unchanged"] == pytest.approx((30.0 + 40 / 3 + 0.0 + 30.0) / 4)
+    assert p["fraction_of_retune_reached"] == pytest.approx((30.0 + 40 / 3 + 30.0) / 4 / 30.0)
+    low, high = p["fraction_of_retune_reached_ci_low"], p["fraction_of_retune_reached_ci_high"]
+    assert low < p["fraction_of_retune_reached"] < high <= 1.0  # no seed reached more than the retune here
+    assert p["reached_gains"][2] == HAND_TUNED.as_dict()
+
+
+def test_the_candidates_of_a_run_are_distinct():
+    assert len(set(AdaptConfig().candidates)) == len(AdaptConfig().candidates) == 60  # the hand-tuned once
+    assert AdaptConfig().candidates[0] == HAND_TUNED
+    with pytest.raises(ValueError, match="repeats"):
+        AdaptConfig(candidates=(HAND_TUNED, *RETUNE_GRID))
+    with pytest.raises(ValueError, match="horizon"):
+        AdaptConfig(horizon=101)
 
 
 def test_with_a_worn_prior_it_writes_the_worn_robot_s_sweep_for_the_node(tmp_path):
@@ -47,6 +74,8 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     config, cache = AdaptConfig.quick(), tmp_path / "cache"
     first = run(config, tmp_path / "a", workers=2, cache=cache)
     kinds = sorted(p.name.split("-")[1] for p in cache.glob("adapt-*.json"))
+    assert kinds.count("heldout") >= 2  # the unchanged gains, the retune's (if not the same) and the gains reached
+    kinds = [k for k in kinds if k != "heldout"]
     assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
     unchanged = next(cache.glob("adapt-unchanged-*.json"))
     unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses

@@ -16,6 +16,11 @@ price of exploring); and the fraction of the retune's gain the online learner ea
 that ends ``horizon`` episodes after the wear: (online - unchanged) / (retune - unchanged) on those episodes.
 Means over seeds and episodes with 95% bootstrap intervals.
 
+That block is 25 episodes of a fall counter per seed, so its share is mostly the luck of which starts fall. What
+the retuner has *reached* after ``horizon`` worn episodes (the gains it plays next) is measured apart, on
+``held_out_episodes`` worn starts of a stream of their own, against the unchanged gains and the retune on the same
+starts: (reached - unchanged) / (retune - unchanged), resampling seeds and starts.
+
 Everything but the online learner's runs (the prior sweeps, the retune's choice, the fixed gains' runs) is kept in
 the cache, keyed by its settings and the simulation's code, so a change of the learner reruns only its episodes.
 """
@@ -27,6 +32,7 @@ import hashlib
 import json
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -49,6 +55,7 @@ from hopper_experiments.stats import bootstrap_ci, bootstrap_ratio_ci
 from hopper_experiments.wear import wear_starts
 
 PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of the retune's choice
+HELD_OUT_STREAM = 10_000  # [PRIOR_SEED, this]: the worn starts on which the gains reached are measured
 PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
 """The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
 won +96 there)."""
@@ -70,15 +77,25 @@ class AdaptConfig:
     block: int = 25
     prior_episodes: int = 10  # per candidate, healthy robot, simulation (3 let two falls of the starts set the level)
     retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
+    held_out_episodes: int = 200  # worn starts measuring the gains reached (0: not measured; a fall is 2 points)
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
-    candidates: tuple[Gains, ...] = (HAND_TUNED, *RETUNE_GRID)
+    candidates: tuple[Gains, ...] = tuple(dict.fromkeys((HAND_TUNED, *RETUNE_GRID)))  # the hand-tuned are on it
     # the robot of a second sweep, observed at a flagged change; None (the default, by measurement: docs/learning.md)
     worn_prior: WearProfile | None = None
+
+    def __post_init__(self) -> None:
+        repeated = [g for g, n in Counter(self.candidates).items() if n > 1]
+        if repeated:  # a sweep would simulate them twice and the prior would weigh them double
+            raise ValueError(f"AdaptConfig.candidates repeats {repeated[0]}")
+        if not 0 < self.horizon <= self.episodes_after or self.held_out_episodes < 0:
+            raise ValueError(f"AdaptConfig needs 0 < horizon <= episodes_after and held_out_episodes >= 0, got "
+                             f"{self.horizon}, {self.episodes_after}, {self.held_out_episodes}")
 
     @classmethod
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
-                   prior_episodes=1, retune_episodes=1, candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
+                   prior_episodes=1, retune_episodes=1, held_out_episodes=2,
+                   candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
 
 
 def cache_file(cache: Path | None, kind: str, key: dict[str, Any] | None) -> Path | None:
@@ -168,7 +185,9 @@ def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, 
     online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
                         config.episodes_before, PROFILES[name])
     played = [learner.candidates[i].as_dict() for i in learner.played]
-    return {"gp_ucb": online, "gp_ucb_changes": learner.changes, "gp_ucb_gains": played}
+    reached = learner.candidates[[*learner.played, learner.current][config.episodes_before + config.horizon]]
+    return {"gp_ucb": online, "gp_ucb_changes": learner.changes, "gp_ucb_gains": played,
+            "gp_ucb_reached": reached.as_dict()}
 
 
 def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_only: bool) -> list[float]:
@@ -177,6 +196,45 @@ def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_onl
     if after_only:
         return returns_of(FixedGainsPolicy(gains), starts[config.episodes_before:], 0, PROFILES[name])
     return returns_of(FixedGainsPolicy(gains), starts, config.episodes_before, PROFILES[name])
+
+
+def held_out_starts(config: AdaptConfig) -> list:
+    return sample_initial_conditions(config.held_out_episodes, [PRIOR_SEED, HELD_OUT_STREAM], speed_sd=SET_SPEED_SD)
+
+
+def held_out_returns(config: AdaptConfig, name: str, gains: Gains) -> list[float]:
+    """Fixed gains on the held-out starts of the worn robot of this profile."""
+    return returns_of(FixedGainsPolicy(gains), held_out_starts(config), 0, PROFILES[name])
+
+
+def held_out_runs(config: AdaptConfig, runs: list[dict[str, Any]], retunes: dict[str, tuple[Gains, list[float]]],
+                  workers: int, cache: Path | None) -> dict[str, dict[Gains, list[float]]]:
+    """Per profile, the held-out returns of the unchanged gains, the retune and every seed's gains reached
+    (cached: a candidate reached by several seeds or runs is simulated once)."""
+    wanted = {name: list(dict.fromkeys([HAND_TUNED, retunes[name][0], *(
+        Gains(**r["gp_ucb_reached"]) for r in runs if r["profile"] == name)])) for name in config.profiles}
+    calls = [("heldout", {"wear": PROFILES[name].changes(), "episodes": config.held_out_episodes,
+                          "stream": HELD_OUT_STREAM, "gains": g.as_dict()}, held_out_returns, (config, name, g))
+             for name, gains in wanted.items() for g in gains]
+    values = iter(cached_calls(cache, calls, workers))
+    return {name: {g: next(values) for g in gains} for name, gains in wanted.items()}
+
+
+def reached_summary(runs: list[dict[str, Any]], retune: Gains, held_out: dict[Gains, list[float]]
+                    ) -> dict[str, Any]:
+    """The gains the retuner reached, per seed, on the held-out starts: minus the unchanged gains, and as a share
+    of the retune's gain there (seeds and starts resampled; the retune's row is the same for every seed)."""
+    unchanged = np.array(held_out[HAND_TUNED])
+    gain = np.array([held_out[Gains(**r["gp_ucb_reached"])] for r in runs]) - unchanged
+    retune_gain = np.broadcast_to(np.array(held_out[retune]) - unchanged, gain.shape)
+    diff, share = bootstrap_ci(gain), bootstrap_ratio_ci(gain, retune_gain)
+    return {"held_out_episodes": len(unchanged), "reached_gains": [r["gp_ucb_reached"] for r in runs],
+            "diff_reached_vs_unchanged": diff.mean, "diff_reached_vs_unchanged_ci_low": diff.low,
+            "diff_reached_vs_unchanged_ci_high": diff.high,
+            "diff_retune_vs_unchanged_held_out": float(retune_gain[0].mean()),
+            **{k: v if np.isfinite(v) else None for k, v in (
+                ("fraction_of_retune_reached", share.mean), ("fraction_of_retune_reached_ci_low", share.low),
+                ("fraction_of_retune_reached_ci_high", share.high))}}
 
 
 def prior_key(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, Any]:
@@ -202,7 +260,9 @@ def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
     return out
 
 
-def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune: Gains) -> dict[str, Any]:
+def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune: Gains,
+              held_out: dict[Gains, list[float]] | None = None) -> dict[str, Any]:
+    """A profile's figures (with ``held_out``, the returns of :func:`held_out_runs`, those of the gains reached)."""
     mine = sorted((r for r in runs if r["profile"] == name), key=lambda r: r["seed"])
     online, unchanged = np.array([r["gp_ucb"] for r in mine]), np.array([r["unchanged"] for r in mine])
     retuned = np.array([r["retune"] for r in mine])
@@ -226,7 +286,8 @@ def summarise(config: AdaptConfig, runs: list[dict[str, Any]], name: str, retune
             "return_hand_tuned_before": float(unchanged[:, :w].mean()),
             "return_unchanged_after": float(unchanged[:, w:].mean()),
             "return_online_after": float(online[:, w:].mean()),
-            "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks}
+            "return_retune_after": float(retuned.mean()), "diff_online_vs_unchanged_by_block": blocks,
+            **(reached_summary(mine, retune, held_out) if held_out else {})}
 
 
 Sweep = dict[str, list]  # a prior sweep's JSON: its candidates and their returns
@@ -263,16 +324,22 @@ def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, onlin
 def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
     start = time.perf_counter()
     retunes, priors, runs = adaptation_runs(config, workers, cache)
-    profiles = {name: summarise(config, runs, name, retunes[name][0]) for name in config.profiles}
+    held_out = held_out_runs(config, runs, retunes, workers, cache) if config.held_out_episodes else {}
+    profiles = {name: summarise(config, runs, name, retunes[name][0], held_out.get(name))
+                for name in config.profiles}
     for name, p in profiles.items():
         print(f"{name}: online minus unchanged {p['diff_online_vs_unchanged']:.1f} "
               f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}], "
               f"retune minus unchanged {p['diff_retune_vs_unchanged']:.1f}, before the wear "
               f"{p['pre_wear_diff_vs_hand_tuned']:.1f}", file=sys.stderr, flush=True)
+        if "fraction_of_retune_reached" in p:
+            print(f"{name}: the gains reached, held out: {p['diff_reached_vs_unchanged']:+.1f} over unchanged, "
+                  f"share of the retune {p['fraction_of_retune_reached']}", file=sys.stderr, flush=True)
     summary = {"wall_s": round(time.perf_counter() - start, 1), "config": {
         "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
         "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
-        "retune_episodes": config.retune_episodes, "retuner": config.retuner.__dict__,
+        "retune_episodes": config.retune_episodes, "held_out_episodes": config.held_out_episodes,
+        "retuner": config.retuner.__dict__,
         "worn_prior": None if config.worn_prior is None else config.worn_prior.changes(),
         "candidates": len(config.candidates)}, "profiles": profiles}
     out_dir.mkdir(parents=True, exist_ok=True)
