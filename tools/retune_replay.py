@@ -34,7 +34,15 @@ from hopper_core.control.gains import Gains
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
 from hopper_core.task.parallel import parallel_map
-from hopper_experiments.adapt import GENERIC_WEAR, HEALTHY, PRIOR_SEED, PROFILES, AdaptConfig, sweep
+from hopper_experiments.adapt import (
+    GENERIC_WEAR,
+    HEALTHY,
+    PRIOR_SEED,
+    PROFILES,
+    RETUNE_CHOICE_STREAM,
+    AdaptConfig,
+    sweep,
+)
 
 LANDSCAPES = Path(__file__).resolve().parents[1] / "results" / "adaptation" / "landscapes.json"
 SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the generic worn robot's sweep at the flag
@@ -55,7 +63,7 @@ EPISODES, PRIOR_STARTS = 100, 10  # before and after the wear; per candidate in 
 def make_landscapes(starts: int, workers: int) -> dict:
     """Every candidate of ``make adapt`` on the same ``starts`` starts of each robot: {robot: (candidates, starts)}."""
     config = AdaptConfig()
-    ics = sample_initial_conditions(starts, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
+    ics = sample_initial_conditions(starts, [PRIOR_SEED, RETUNE_CHOICE_STREAM], speed_sd=SET_SPEED_SD)
     robots = {"healthy": HEALTHY, "generic": GENERIC_WEAR, **PROFILES}
     rows = parallel_map(_sweep_one, [(g, ics, robot) for robot in robots.values() for g in config.candidates],
                         workers)

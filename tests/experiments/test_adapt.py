@@ -45,13 +45,18 @@ def test_the_share_reached_is_the_mean_gain_of_the_seeds_gains_over_the_retune_s
     assert p["reached_gains"][2] == HAND_TUNED.as_dict()
 
 
-def test_the_candidates_of_a_run_are_distinct():
+def test_a_config_that_repeats_a_candidate_or_shares_a_stream_is_refused():
     assert len(set(AdaptConfig().candidates)) == len(AdaptConfig().candidates) == 60  # the hand-tuned once
     assert AdaptConfig().candidates[0] == HAND_TUNED
     with pytest.raises(ValueError, match="repeats"):
         AdaptConfig(candidates=(HAND_TUNED, *RETUNE_GRID))
     with pytest.raises(ValueError, match="horizon"):
         AdaptConfig(horizon=101)
+    with pytest.raises(ValueError, match="block"):
+        AdaptConfig(block=0)
+    for seed in (999, 10_000):  # the retune's choice and the held-out starts have their own streams
+        with pytest.raises(ValueError, match=f"must not include {seed}"):
+            AdaptConfig(seeds=(0, seed))
 
 
 def test_with_a_worn_prior_it_writes_the_worn_robot_s_sweep_for_the_node(tmp_path):

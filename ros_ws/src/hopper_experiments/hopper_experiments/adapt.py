@@ -55,6 +55,7 @@ from hopper_experiments.stats import bootstrap_ci, bootstrap_ratio_ci
 from hopper_experiments.wear import wear_starts
 
 PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of the retune's choice
+RETUNE_CHOICE_STREAM = 999  # [PRIOR_SEED, this]: the worn starts that choose the retune
 HELD_OUT_STREAM = 10_000  # [PRIOR_SEED, this]: the worn starts on which the gains reached are measured
 PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
 """The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
@@ -87,9 +88,13 @@ class AdaptConfig:
         repeated = [g for g, n in Counter(self.candidates).items() if n > 1]
         if repeated:  # a sweep would simulate them twice and the prior would weigh them double
             raise ValueError(f"AdaptConfig.candidates repeats {repeated[0]}")
-        if not 0 < self.horizon <= self.episodes_after or self.held_out_episodes < 0:
-            raise ValueError(f"AdaptConfig needs 0 < horizon <= episodes_after and held_out_episodes >= 0, got "
-                             f"{self.horizon}, {self.episodes_after}, {self.held_out_episodes}")
+        if not 0 < self.block <= self.horizon <= self.episodes_after or self.held_out_episodes < 0:
+            raise ValueError(f"AdaptConfig needs 0 < block <= horizon <= episodes_after and held_out_episodes >= 0, "
+                             f"got {self.block}, {self.horizon}, {self.episodes_after}, {self.held_out_episodes}")
+        shared = {RETUNE_CHOICE_STREAM, HELD_OUT_STREAM} & set(self.seeds)
+        if shared:  # a seed's prior sweep would be run on the starts that choose or measure the retune
+            raise ValueError(f"AdaptConfig.seeds must not include {sorted(shared)[0]}: its prior stream is "
+                             f"[PRIOR_SEED, {sorted(shared)[0]}], the retune's choice's or the held-out starts")
 
     @classmethod
     def quick(cls) -> AdaptConfig:
@@ -214,7 +219,8 @@ def held_out_runs(config: AdaptConfig, runs: list[dict[str, Any]], retunes: dict
     wanted = {name: list(dict.fromkeys([HAND_TUNED, retunes[name][0], *(
         Gains(**r["gp_ucb_reached"]) for r in runs if r["profile"] == name)])) for name in config.profiles}
     calls = [("heldout", {"wear": PROFILES[name].changes(), "episodes": config.held_out_episodes,
-                          "stream": HELD_OUT_STREAM, "gains": g.as_dict()}, held_out_returns, (config, name, g))
+                          "stream": [PRIOR_SEED, HELD_OUT_STREAM], "gains": g.as_dict()}, held_out_returns,
+              (config, name, g))
              for name, gains in wanted.items() for g in gains]
     values = iter(cached_calls(cache, calls, workers))
     return {name: {g: next(values) for g in gains} for name, gains in wanted.items()}
@@ -248,7 +254,8 @@ def prior_key(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> d
 def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
                    ) -> dict[str, tuple[Gains, list[float]]]:
     """Per profile, the best candidate on ``retune_episodes`` worn starts and every candidate's mean."""
-    starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, 999], speed_sd=SET_SPEED_SD)
+    starts = sample_initial_conditions(config.retune_episodes, [PRIOR_SEED, RETUNE_CHOICE_STREAM],
+                                       speed_sd=SET_SPEED_SD)
     out = {}
     for name in config.profiles:
         key = {"wear": PROFILES[name].changes(), "episodes": config.retune_episodes,
@@ -333,8 +340,9 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
               f"retune minus unchanged {p['diff_retune_vs_unchanged']:.1f}, before the wear "
               f"{p['pre_wear_diff_vs_hand_tuned']:.1f}", file=sys.stderr, flush=True)
         if "fraction_of_retune_reached" in p:
+            share = p["fraction_of_retune_reached"]
             print(f"{name}: the gains reached, held out: {p['diff_reached_vs_unchanged']:+.1f} over unchanged, "
-                  f"share of the retune {p['fraction_of_retune_reached']}", file=sys.stderr, flush=True)
+                  f"share of the retune {'n/a' if share is None else f'{share:.2f}'}", file=sys.stderr, flush=True)
     summary = {"wall_s": round(time.perf_counter() - start, 1), "config": {
         "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
         "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
