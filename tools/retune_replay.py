@@ -7,20 +7,24 @@ measures on. A replay run splits the starts: on 10 of them the retuner's prior s
 robot; the generic worn robot's too for a worn prior), on the other N - 10 its 100 healthy and 100 worn episodes,
 each return a random one of those starts' entries for the candidate played. The change detector is not simulated:
 the change is flagged after the first worn episode (``--flag 100``; the real detector needs at least 3) or never
-(``--flag none``), the two ends of what the detector does in ``make adapt``.
+(``--flag none``), the two ends of what the detector does in ``make adapt``. With the start baseline (the rows
+that say so; ``make adapt``'s, fitted on its own stream of healthy starts, from its cache), every return the retuner
+learns, its prior's too, is adjusted for its start's release state (with the wear profile's IMU bias on the worn
+robot, as the robot would report it).
 
 Per setting and profile, by the landscape's means on each run's episode starts (so a run's luck with the starts
 does not count): the share of the best candidate's gain over the hand-tuned gains that the candidates played earn
 in episodes 76-100 after the wear and over all 100 (ratios of sums over runs; the best is the best on those same
 starts, so the share is if anything understated), and, before the wear, the played candidates' healthy mean minus
 the hand-tuned gains'. Prints a Markdown table.
-Usage: .venv/bin/python tools/retune_replay.py [--sweep] [--runs R] [--flag 100|none] [--workers K]
+Usage: .venv/bin/python tools/retune_replay.py [--sweep] [--runs R] [--flag 100|none] [--only TEXT] [--workers K]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 
 if __name__ == "__main__":  # small matrices in each worker: one thread is ten times faster
@@ -31,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import Gains
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
 from hopper_core.task.parallel import parallel_map
@@ -41,10 +46,13 @@ from hopper_experiments.adapt import (
     PROFILES,
     RETUNE_CHOICE_STREAM,
     AdaptConfig,
+    fit_baseline,
+    release_state,
     sweep,
 )
 
 LANDSCAPES = Path(__file__).resolve().parents[1] / "results" / "adaptation" / "landscapes.json"
+CACHE = Path(__file__).resolve().parents[1] / "results" / "cache"  # make adapt's: the baseline's episodes
 SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the generic worn robot's sweep at the flag
     "beta 0.5, forget 10 (before)": {"beta": 0.5, "forget": 10.0},
     "beta 0.5, forget 10, worn prior": {"beta": 0.5, "forget": 10.0, "worn_prior": True},
@@ -56,6 +64,9 @@ SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the ge
     "beta 0.05, forget 2, worn prior": {"beta": 0.05, "forget": 2.0, "worn_prior": True},
     "beta 0, forget 2": {"beta": 0.0, "forget": 2.0},
     "beta 0.05, forget 2, prior offset sd 0.5": {"beta": 0.05, "forget": 2.0, "prior_offset_sd": 0.5},
+    "beta 0.05, forget 2, start baseline": {"beta": 0.05, "forget": 2.0, "baseline": True},
+    "beta 0.05, forget 2, start baseline, worn prior": {"beta": 0.05, "forget": 2.0, "baseline": True,
+                                                        "worn_prior": True},
 }
 EPISODES, PRIOR_STARTS = 100, 10  # before and after the wear; per candidate in the prior sweep
 
@@ -77,9 +88,21 @@ def _sweep_one(job: tuple) -> list[float]:
     return sweep((gains,), ics, robot)[0].tolist()
 
 
+def release_states(starts: int, roll_bias_deg: float = 0.0) -> np.ndarray:
+    """The landscapes' starts as the retuner sees them at the release, with this IMU roll bias."""
+    ics = sample_initial_conditions(starts, [PRIOR_SEED, RETUNE_CHOICE_STREAM], speed_sd=SET_SPEED_SD)
+    return np.array([release_state(ic) for ic in ics]) + np.array([0.0, 0.0, 0.0, math.radians(roll_bias_deg)])
+
+
+def adjusted(returns: np.ndarray, baseline: StartBaseline | None, states: np.ndarray) -> np.ndarray:
+    """A landscape (candidates, starts) as the retuner would learn it: less each start's predicted share."""
+    return returns if baseline is None else returns - (baseline.predict(states) - baseline.intercept)[None, :]
+
+
 def replay(job: tuple) -> tuple[list[int], list[int]]:
     """One run: the candidates the retuner played in each of the 200 episodes, and the starts its prior sweep
-    was drawn from (the episodes are drawn from the others, so the prior says nothing of the starts played)."""
+    was drawn from (the episodes are drawn from the others, so the prior says nothing of the starts played).
+    The landscapes are those the retuner learns from (adjusted, with a baseline); it is scored on the raw ones."""
     config, candidates, healthy, worn, seed, flag, generic = job
     rng = np.random.default_rng(seed)
     order = rng.permutation(healthy.shape[1])
@@ -134,6 +157,7 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=40, help="of each landscape (with --sweep)")
     parser.add_argument("--runs", type=int, default=60, help="replay runs per setting and profile")
     parser.add_argument("--flag", choices=("100", "none"), default="100")
+    parser.add_argument("--only", default="", help="the settings whose label contains this text (default: all)")
     parser.add_argument("--workers", type=int, default=0)
     args = parser.parse_args()
     if args.sweep or not LANDSCAPES.is_file():
@@ -145,13 +169,21 @@ def main() -> None:
     print("| setting | " + " | ".join(f"{p}: share at 76-100 | {p}: share over 100" for p in PROFILES)
           + " | before the wear, minus hand-tuned |")
     print("|---|" + "---:|" * (2 * len(PROFILES) + 1))
+    baseline = fit_baseline(AdaptConfig(), args.workers, CACHE)
+    starts = land["healthy"].shape[1]
     for label, overrides in SETTINGS.items():
+        if args.only not in label:
+            continue
         overrides = dict(overrides)
-        generic = land["generic"] if overrides.pop("worn_prior", False) else None
+        used = baseline if overrides.pop("baseline", False) else None
+        healthy = adjusted(land["healthy"], used, release_states(starts))
+        generic = adjusted(land["generic"], used, release_states(starts)) if overrides.pop("worn_prior", False) \
+            else None
         config = replace(RetuneConfig(), **overrides)
         cells = []
         for name in PROFILES:
-            jobs = [(config, candidates, land["healthy"], land[name], seed, args.flag == "100", generic)
+            worn = adjusted(land[name], used, release_states(starts, PROFILES[name].roll_bias_deg))
+            jobs = [(config, candidates, healthy, worn, seed, args.flag == "100", generic)
                     for seed in range(args.runs)]
             s = shares(parallel_map(replay, jobs, args.workers), land["healthy"], land[name])
             cells += [f"{s['late']:.2f} +- {s['late_se']:.2f}", f"{s['after']:.2f}"]

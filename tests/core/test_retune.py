@@ -205,5 +205,9 @@ def test_a_checkpoint_of_the_format_before_worn_priors_still_resumes(tmp_path):
     from hopper_core.learning.qfunction import QFileError
 
     np.savez(tmp_path / "v1.npz", **(old | {"version": np.array(1)}))
-    with pytest.raises(QFileError, match="retuner format 1, this code reads 2 and 3"):
+    with pytest.raises(QFileError, match="retuner format 1, this code reads 2 to 4"):
         EpisodeRetuner.load(tmp_path / "v1.npz")
+    v3 = {k: v for k, v in data.items() if k != "baseline"} | {"version": np.array(3)}
+    np.savez(tmp_path / "v3.npz", **v3)  # before start baselines: none
+    again = EpisodeRetuner.load(tmp_path / "v3.npz")
+    assert again.baseline is None and again.gains == retuner.gains

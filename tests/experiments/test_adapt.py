@@ -7,8 +7,19 @@ from dataclasses import replace
 import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, sweep_prior
-from hopper_experiments.adapt import GENERIC_WEAR, PROFILES, AdaptConfig, main, reached_summary, run
+from hopper_core.task.episode import EpisodeConfig, run_episode
+from hopper_experiments.adapt import (
+    GENERIC_WEAR,
+    PROFILES,
+    AdaptConfig,
+    main,
+    prior_starts,
+    reached_summary,
+    release_state,
+    run,
+)
 
 
 def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
@@ -24,6 +35,10 @@ def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
     assert len(runs[0]["gp_ucb"]) == len(runs[0]["unchanged"]) == 8 and len(runs[0]["retune"]) == 4
     prior = sweep_prior(tmp_path / "prior_sweep.json")  # what q_scheduler's retune_prior_file reads
     assert len(prior) == len(AdaptConfig.quick().candidates) and EpisodeRetuner(prior).gains is not None
+    baseline = StartBaseline.load(tmp_path / "start_baseline.json")  # and its retune_baseline_file
+    adjusted = sweep_prior(tmp_path / "prior_sweep.json", baseline)
+    assert [g for g, _ in adjusted] == [g for g, _ in prior] and [r for _, r in adjusted] != [r for _, r in prior]
+    assert on_disk["config"]["baseline_starts"] == 3
     assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "worn_prior_sweep.json").exists()
     assert [len(r["gp_ucb_gains"]) for r in runs] == [8]  # one per episode played
     assert Gains(**runs[0]["gp_ucb_reached"]) in AdaptConfig.quick().candidates  # what it plays after the horizon
@@ -54,7 +69,7 @@ def test_a_config_that_repeats_a_candidate_or_shares_a_stream_is_refused():
         AdaptConfig(horizon=101)
     with pytest.raises(ValueError, match="block"):
         AdaptConfig(block=0)
-    for seed in (999, 10_000):  # the retune's choice and the held-out starts have their own streams
+    for seed in (999, 10_000, 20_000):  # the retune's choice, the held-out and the baseline's starts: their own
         with pytest.raises(ValueError, match=f"must not include {seed}"):
             AdaptConfig(seeds=(0, seed))
 
@@ -79,8 +94,11 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     config, cache = AdaptConfig.quick(), tmp_path / "cache"
     first = run(config, tmp_path / "a", workers=2, cache=cache)
     kinds = sorted(p.name.split("-")[1] for p in cache.glob("adapt-*.json"))
-    assert kinds.count("heldout") >= 2  # the unchanged gains, the retune's (if not the same) and the gains reached
-    kinds = [k for k in kinds if k != "heldout"]
+    p = first["profiles"]["weak_hip"]
+    held_out = {HAND_TUNED, Gains(**p["retune_gains"]), *(Gains(**g) for g in p["reached_gains"])}
+    assert kinds.count("heldout") == len(held_out)  # the unchanged gains, the retune's and the gains reached: once each
+    assert kinds.count("baseline") == len(config.candidates)  # the baseline's episodes, per candidate
+    kinds = [k for k in kinds if k not in ("heldout", "baseline")]
     assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
     unchanged = next(cache.glob("adapt-unchanged-*.json"))
     unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses
@@ -89,3 +107,12 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     assert runs[0]["unchanged"] == [450.0] * 8
     assert runs[0]["gp_ucb"] == json.loads((tmp_path / "a" / "runs.json").read_text())[0]["gp_ucb"]
     assert second["profiles"]["weak_hip"]["retune_gains"] == first["profiles"]["weak_hip"]["retune_gains"]
+
+
+def test_the_release_state_of_a_start_is_what_the_retuner_sees_at_the_first_decision():
+    """The baseline is fitted, and the prior sweeps adjusted, on the starts' release states computed from the
+    initial conditions; online the retuner reads them from the scheduler's state. On the healthy robot (no
+    sensor bias) they are the same."""
+    for ic in prior_starts(AdaptConfig(), 3)[:3]:
+        result = run_episode(ic, EpisodeRetuner([(HAND_TUNED, 450.0)]), EpisodeConfig(), record=False)
+        assert result.bounds[0].state[:4] == pytest.approx(release_state(ic), abs=1e-9)

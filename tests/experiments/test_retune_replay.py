@@ -47,3 +47,17 @@ def test_repeated_candidates_are_refused_or_dropped_with_their_rows():
         replay_tool.replay((RetuneConfig(), repeated, land, land, 0, True, None))
     candidates, rows = replay_tool.distinct(repeated, {"healthy": land})
     assert candidates == CANDIDATES and rows["healthy"].tolist() == land[:3].tolist()
+
+
+def test_with_a_baseline_the_retuner_learns_a_landscape_less_each_start_s_predicted_share():
+    from hopper_core.learning.baseline import StartBaseline
+
+    healthy, worn = replay_tool.release_states(12), replay_tool.release_states(12, roll_bias_deg=3.0)
+    np.testing.assert_allclose(worn - healthy, [[0.0, 0.0, 0.0, np.radians(3.0)]] * 12)  # as the worn IMU reads it
+    baseline = StartBaseline.fit(healthy, 480.0 - 900.0 * healthy[:, 2] ** 2)
+    land = np.array([np.full(12, 450.0), np.full(12, 470.0)])
+    assert replay_tool.adjusted(land, None, healthy) is land
+    learned = replay_tool.adjusted(land, baseline, healthy)
+    share = baseline.predict(healthy) - baseline.intercept
+    np.testing.assert_allclose(learned, land - share, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(learned[1] - learned[0], 20.0)  # the candidates' difference stays

@@ -34,8 +34,9 @@ def test_a_small_sweep_runs_its_trials_on_ray_and_each_trial_is_the_retuner_with
     assert "| defaults |" in (tmp_path / "sweep.md").read_text()
     assert summary["defaults"]["params"] == {"beta": 0.05, "forget": 2.0}  # a trial too, but not in the list
     # what a Ray trial reported is what the core computes in this process for the same settings
-    retunes, priors, runs = adaptation_runs(config.adapt, 1, None, online=False)
-    shared = {"retunes": {n: g for n, (g, _) in retunes.items()}, "priors": priors, "runs": runs}
+    retunes, priors, runs, baseline = adaptation_runs(config.adapt, 1, None, online=False)
+    shared = {"retunes": {n: g for n, (g, _) in retunes.items()}, "priors": priors, "runs": runs,
+              "baseline": baseline and baseline.as_dict()}
     best = summary["trials"][0]
     assert trial_result(config.adapt, best["params"], shared)["objective"] == pytest.approx(best["objective"],
                                                                                           abs=1e-9)

@@ -16,6 +16,7 @@ from std_msgs.msg import Float64MultiArray
 from hopper_bringup import graph_tools
 from hopper_bringup.launcher import find_executable
 from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
@@ -248,16 +249,21 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     path = tmp_path / "short.yaml"
     path.write_text(yaml.safe_dump(short.to_dict()))
     checkpoint = tmp_path / "retuner.npz"
-    worn = {"candidates": [Gains(0.08, 15.0, 0.1).as_dict(), HAND_TUNED.as_dict()], "returns": [[470.0], [440.0]]}
+    worn = {"candidates": [Gains(0.08, 15.0, 0.1).as_dict(), HAND_TUNED.as_dict()], "returns": [[470.0], [440.0]],
+            "starts": [[0.2, 0.0, 0.1, 0.0]]}
     worn_file = tmp_path / "worn_prior_sweep.json"
     worn_file.write_text(json.dumps(worn))  # the worn robot's sweep: kept for a change the node may flag
+    releases = np.random.default_rng(0).normal(0.0, 0.3, (40, 4))  # a made-up baseline: the tilt costs
+    baseline = StartBaseline.fit(releases, 600.0 - 800.0 * np.hypot(releases[:, 2], releases[:, 3]) ** 2)
+    baseline_file = baseline.save(tmp_path / "start_baseline.json")
     episodes = 4
     overrides = {"hopper_sim": {"episodes": episodes, "scenario": str(path), "scenario_split": "train",
                                 "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
                  "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
                  "q_scheduler": {"policy": "retune", "checkpoint_path": str(checkpoint),
                                  "retune_prior_return": 600.0, "retune_change_threshold": 5.0,
-                                 "retune_worn_prior_file": str(worn_file)}}
+                                 "retune_worn_prior_file": str(worn_file),
+                                 "retune_baseline_file": str(baseline_file)}}
     bounds: list[hi.BoundMessage] = []
     beliefs: list[np.ndarray] = []
     with running_graph(overrides) as (graph, observer, _):
@@ -273,7 +279,7 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     per_episode = [{b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)} for e in range(episodes)]
     assert all(len(g) == 1 for g in per_episode)  # one gain vector for a whole episode
     reference = EpisodeRetuner([(HAND_TUNED, 600.0)], RetuneConfig(change_threshold=5.0),
-                               worn_prior=sweep_prior(worn_file))
+                               worn_prior=sweep_prior(worn_file, baseline), baseline=baseline)
     played = []
     for e in range(episodes):
         ic, config = short.episode("train", e)
@@ -285,7 +291,12 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     reference.finish_episode()
     saved = EpisodeRetuner.load(checkpoint)
     assert saved.episodes == episodes and saved.gains == reference.gains
-    assert saved.worn_prior == [(Gains(0.08, 15.0, 0.1), 470.0), (HAND_TUNED, 440.0)]  # and in the checkpoint
+    assert saved.worn_prior == reference.worn_prior  # and in the checkpoint, adjusted for its start
+    assert [g for g, _ in saved.worn_prior] == [Gains(0.08, 15.0, 0.1), HAND_TUNED]
+    # what it learned from each episode: the return adjusted for the release state the messages gave
+    np.testing.assert_allclose([r for _, r, _ in saved.observed], [r for _, r, _ in reference.observed], rtol=0,
+                               atol=1e-9)
+    assert saved.observed[-1][1] != pytest.approx(sum(b.reward for b in bounds if b.episode == episodes - 1))
     # the hop signatures from the messages (times in ns, states) are those of the episode's own records
     assert len(saved.detector.arrays()["reference"]) == episodes
     np.testing.assert_array_equal(saved.detector.arrays()["reference"], reference.detector.arrays()["reference"])

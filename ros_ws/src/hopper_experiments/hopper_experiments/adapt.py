@@ -11,6 +11,10 @@ worn after ``episodes_before`` episodes:
 * ``retune``: after the wear, the best fixed gains for the worn robot (the candidate with the best mean over
   ``retune_episodes`` worn starts of another stream, shared by the seeds): what a perfect retune would earn.
 
+The retuner's returns, and its prior's, are adjusted for their starts by a baseline (a ridge regression of the
+return on the release state) fitted on ``baseline_starts`` starts of the healthy robot in simulation, each played
+by two random candidates, shared by the seeds.
+
 Measured (paired, same starts): online minus unchanged after the wear; online minus hand-tuned before it (the
 price of exploring); and the fraction of the retune's gain the online learner earns in the block of episodes
 that ends ``horizon`` episodes after the wear: (online - unchanged) / (retune - unchanged) on those episodes.
@@ -42,8 +46,9 @@ import numpy as np
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, RetuneConfig, sweep_observations
-from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
+from hopper_core.robot.initial_conditions import SET_SPEED_SD, InitialCondition, sample_initial_conditions
 from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.robot.sim import HopperSim
 from hopper_core.robot.wear import DEFAULT_WEAR, WearProfile
@@ -57,6 +62,8 @@ from hopper_experiments.wear import wear_starts
 PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of the retune's choice
 RETUNE_CHOICE_STREAM = 999  # [PRIOR_SEED, this]: the worn starts that choose the retune
 HELD_OUT_STREAM = 10_000  # [PRIOR_SEED, this]: the worn starts on which the gains reached are measured
+BASELINE_STREAM = 20_000  # [PRIOR_SEED, this]: the healthy starts (and candidates) the start baseline is fitted on
+RESERVED_STREAMS = (RETUNE_CHOICE_STREAM, HELD_OUT_STREAM, BASELINE_STREAM)
 PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
 """The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
 won +96 there)."""
@@ -79,6 +86,9 @@ class AdaptConfig:
     prior_episodes: int = 10  # per candidate, healthy robot, simulation (3 let two falls of the starts set the level)
     retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
     held_out_episodes: int = 200  # worn starts measuring the gains reached (0: not measured; a fall is 2 points)
+    # of the healthy robot, two random candidates each, for the start baseline (0: none). 600 by measurement: 150
+    # to 600 took the worn robots' variance of one gain vector's returns from 23,800 to 9,500-11,000
+    baseline_starts: int = 600
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
     candidates: tuple[Gains, ...] = tuple(dict.fromkeys((HAND_TUNED, *RETUNE_GRID)))  # the hand-tuned are on it
     # the robot of a second sweep, observed at a flagged change; None (the default, by measurement: docs/learning.md)
@@ -91,15 +101,19 @@ class AdaptConfig:
         if not 0 < self.block <= self.horizon <= self.episodes_after or self.held_out_episodes < 0:
             raise ValueError(f"AdaptConfig needs 0 < block <= horizon <= episodes_after and held_out_episodes >= 0, "
                              f"got {self.block}, {self.horizon}, {self.episodes_after}, {self.held_out_episodes}")
-        shared = {RETUNE_CHOICE_STREAM, HELD_OUT_STREAM} & set(self.seeds)
+        if self.baseline_starts < 0 or self.baseline_starts == 1:
+            raise ValueError(f"AdaptConfig.baseline_starts must be 0 (no baseline) or >= 2, got "
+                             f"{self.baseline_starts!r}")
+        shared = set(RESERVED_STREAMS) & set(self.seeds)
         if shared:  # a seed's prior sweep would be run on the starts that choose or measure the retune
             raise ValueError(f"AdaptConfig.seeds must not include {sorted(shared)[0]}: its prior stream is "
-                             f"[PRIOR_SEED, {sorted(shared)[0]}], the retune's choice's or the held-out starts")
+                             f"[PRIOR_SEED, {sorted(shared)[0]}], the retune's choice's, the held-out or the "
+                             f"baseline's starts")
 
     @classmethod
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
-                   prior_episodes=1, retune_episodes=1, held_out_episodes=2,
+                   prior_episodes=1, retune_episodes=1, held_out_episodes=2, baseline_starts=3,
                    candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
 
 
@@ -172,21 +186,70 @@ def mean_return(gains: Gains, starts: list, profile: WearProfile) -> float:
     return float(np.mean(returns_of(FixedGainsPolicy(gains), starts, 0, profile)))
 
 
+def release_state(ic: InitialCondition) -> list[float]:
+    """What the retuner sees of a start at its first decision on a robot with no sensor bias: (vx, vy, pitch,
+    roll) of the release (the first four of the scheduler's state)."""
+    return [ic.vx, ic.vy, ic.pitch, ic.roll]
+
+
+def prior_starts(config: AdaptConfig, seed: int) -> list[InitialCondition]:
+    return sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
+
+
+def with_starts(config: AdaptConfig, seed: int, data: dict[str, list]) -> dict[str, list]:
+    """A seed's prior sweep with the release states of its starts (which the baseline adjusts for)."""
+    return {**data, "starts": [release_state(ic) for ic in prior_starts(config, seed)]}
+
+
 def prior_sweep(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, list]:
     """A prior sweep of one seed (every candidate on ``prior_episodes`` starts of this robot: the healthy one, or
     the worn one of ``config.worn_prior``), as the JSON that ``hopper_core.learning.retune.sweep_prior`` and the
     node's ``retune_prior_file`` and ``retune_worn_prior_file`` read."""
-    starts = sample_initial_conditions(config.prior_episodes, [PRIOR_SEED, seed], speed_sd=SET_SPEED_SD)
-    returns = sweep(config.candidates, starts, robot)
-    return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns.tolist()}
+    returns = sweep(config.candidates, prior_starts(config, seed), robot)
+    return with_starts(config, seed, {"candidates": [g.as_dict() for g in config.candidates],
+                                      "returns": returns.tolist()})
 
 
-def online_run(config: AdaptConfig, name: str, seed: int, sweep_data: dict[str, list],
-               worn_data: dict[str, list] | None = None) -> dict[str, Any]:
+def baseline_plan(config: AdaptConfig) -> tuple[list[InitialCondition], np.ndarray]:
+    """The baseline's starts and the two candidates (indices) that play each."""
+    stream = [PRIOR_SEED, BASELINE_STREAM]
+    starts = sample_initial_conditions(config.baseline_starts, stream, speed_sd=SET_SPEED_SD)
+    return starts, np.random.default_rng(stream).integers(len(config.candidates), size=(len(starts), 2))
+
+
+def baseline_returns(config: AdaptConfig, candidate: int) -> list[float]:
+    """One candidate's returns on the baseline's starts it plays (healthy robot), in the plan's order."""
+    starts, plan = baseline_plan(config)
+    mine = [ic for ic, pair in zip(starts, plan, strict=True) for c in pair if c == candidate]
+    return returns_of(FixedGainsPolicy(config.candidates[candidate]), mine, 0, HEALTHY)
+
+
+def fit_baseline(config: AdaptConfig, workers: int, cache: Path | None) -> StartBaseline | None:
+    """The start baseline of ``config`` (None if ``baseline_starts`` is 0), its episodes cached per candidate."""
+    if not config.baseline_starts:
+        return None
+    starts, plan = baseline_plan(config)
+    key = {"starts": config.baseline_starts, "stream": [PRIOR_SEED, BASELINE_STREAM],
+           "candidates": [g.as_dict() for g in config.candidates]}
+    per_candidate = iter(cached_calls(cache, [("baseline", {**key, "candidate": c}, baseline_returns, (config, c))
+                                             for c in range(len(config.candidates))], workers))
+    played = {c: iter(returns) for c, returns in enumerate(per_candidate)}
+    states, returns = [], []
+    for ic, pair in zip(starts, plan, strict=True):
+        for c in pair:
+            states.append(release_state(ic))
+            returns.append(next(played[c]))
+    return StartBaseline.fit(np.array(states), np.array(returns))
+
+
+def online_run(config: AdaptConfig, name: str, seed: int, baseline_data: dict[str, Any] | None,
+               sweep_data: dict[str, list], worn_data: dict[str, list] | None = None) -> dict[str, Any]:
     """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep (and, observed at a
-    flagged change, its sweep of the worn robot of ``config.worn_prior``)."""
-    learner = EpisodeRetuner(sweep_observations(sweep_data), config.retuner, config.candidates,
-                             sweep_observations(worn_data) if worn_data is not None else [])
+    flagged change, its sweep of the worn robot of ``config.worn_prior``), adjusted for the starts by the baseline
+    (:meth:`StartBaseline.as_dict`) if there is one."""
+    baseline = None if baseline_data is None else StartBaseline.from_dict(baseline_data)
+    learner = EpisodeRetuner(sweep_observations(sweep_data, baseline), config.retuner, config.candidates,
+                             sweep_observations(worn_data, baseline) if worn_data is not None else [], baseline)
     online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
                         config.episodes_before, PROFILES[name])
     played = [learner.candidates[i].as_dict() for i in learner.played]
@@ -301,17 +364,19 @@ Sweep = dict[str, list]  # a prior sweep's JSON: its candidates and their return
 
 
 def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, online: bool = True
-                    ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, list[Sweep]], list[dict[str, Any]]]:
-    """The retune of every profile, the prior sweeps of every seed (healthy, and worn if ``config.worn_prior``)
-    and the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached) and, with ``online``, the
-    retuner's, all in one batch."""
+                    ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, list[Sweep]], list[dict[str, Any]],
+                               StartBaseline | None]:
+    """The retune of every profile, the prior sweeps of every seed (healthy, and worn if ``config.worn_prior``),
+    the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached) and, with ``online``, the
+    retuner's, all in one batch; and the start baseline."""
     retunes = choose_retunes(config, workers, cache)
+    baseline = fit_baseline(config, workers, cache)
     for name, (gains, _) in retunes.items():
         print(f"{name}: retune {gains}", file=sys.stderr, flush=True)
     robots = [HEALTHY] + ([config.worn_prior] if config.worn_prior is not None else [])
     sweeps = iter(cached_calls(cache, [("prior", prior_key(config, seed, robot), prior_sweep, (config, seed, robot))
                                        for seed in config.seeds for robot in robots], workers))
-    priors = {seed: [next(sweeps) for _ in robots] for seed in config.seeds}
+    priors = {seed: [with_starts(config, seed, next(sweeps)) for _ in robots] for seed in config.seeds}
     pairs = [(name, seed) for name in config.profiles for seed in config.seeds]
     calls = []
     for name, seed in pairs:
@@ -321,16 +386,17 @@ def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, onlin
                   ("retune", {**worn, "gains": retunes[name][0].as_dict()}, fixed_run,
                    (config, name, seed, retunes[name][0], True))]
         if online:  # never kept: the learner is what changes
-            calls.append(("online", None, online_run, (config, name, seed, *priors[seed])))
+            calls.append(("online", None, online_run, (config, name, seed, baseline and baseline.as_dict(),
+                                                       *priors[seed])))
     values = iter(cached_calls(cache, calls, workers))
     runs = [{"profile": name, "seed": seed, "unchanged": next(values), "retune": next(values),
              **(next(values) if online else {})} for name, seed in pairs]
-    return retunes, priors, runs
+    return retunes, priors, runs, baseline
 
 
 def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None = None) -> dict[str, Any]:
     start = time.perf_counter()
-    retunes, priors, runs = adaptation_runs(config, workers, cache)
+    retunes, priors, runs, baseline = adaptation_runs(config, workers, cache)
     held_out = held_out_runs(config, runs, retunes, workers, cache) if config.held_out_episodes else {}
     profiles = {name: summarise(config, runs, name, retunes[name][0], held_out.get(name))
                 for name in config.profiles}
@@ -347,6 +413,7 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
         "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
         "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
         "retune_episodes": config.retune_episodes, "held_out_episodes": config.held_out_episodes,
+        "baseline_starts": config.baseline_starts,
         "retuner": config.retuner.__dict__,
         "worn_prior": None if config.worn_prior is None else config.worn_prior.changes(),
         "candidates": len(config.candidates)}, "profiles": profiles}
@@ -357,6 +424,8 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
     (out_dir / "prior_sweep.json").write_text(json.dumps(first[0]) + "\n")
     if config.worn_prior is not None:
         (out_dir / "worn_prior_sweep.json").write_text(json.dumps(first[1]) + "\n")
+    if baseline is not None:  # the node's retune_baseline_file
+        baseline.save(out_dir / "start_baseline.json")
     (out_dir / "retune_sweep.json").write_text(json.dumps(
         {name: {"candidates": [g.as_dict() for g in config.candidates], "mean_return": means}
          for name, (_, means) in retunes.items()}) + "\n")
@@ -371,6 +440,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
     parser.add_argument("--worn-prior", action="store_true",
                         help="give the retuner a sweep of a generic worn robot, observed when it flags a change")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="no start baseline: the retuner learns from the raw returns")
     parser.add_argument("--workers", type=int, default=0)
     add_backend_options(parser)
     parser.add_argument("--cache", type=Path, default=Path("results/cache"),
@@ -385,6 +456,8 @@ def main(argv: list[str] | None = None) -> int:
         config = replace(config, profiles=tuple(args.profiles.split(",")))
     if args.worn_prior:
         config = replace(config, worn_prior=GENERIC_WEAR)
+    if args.no_baseline:
+        config = replace(config, baseline_starts=0)
     if args.seeds is not None:
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")

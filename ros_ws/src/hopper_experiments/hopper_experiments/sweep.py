@@ -93,8 +93,8 @@ def objective(config: AdaptConfig, runs: list[dict[str, Any]]) -> float:
 def trial_result(config: AdaptConfig, params: dict[str, float], shared: dict[str, Any]) -> dict[str, Any]:
     """The retuner with ``params`` on every (profile, seed): the objective and each profile's adapt summary."""
     config = replace(config, retuner=replace(config.retuner, **params))
-    runs = [{**fixed, **online_run(config, fixed["profile"], fixed["seed"], *shared["priors"][fixed["seed"]])}
-            for fixed in shared["runs"]]
+    runs = [{**fixed, **online_run(config, fixed["profile"], fixed["seed"], shared["baseline"],
+                                   *shared["priors"][fixed["seed"]])} for fixed in shared["runs"]]
     return {"objective": objective(config, runs),
             "profiles": {name: summarise(config, runs, name, shared["retunes"][name]) for name in config.profiles}}
 
@@ -121,8 +121,9 @@ def run(config: SweepConfig, out_dir: Path, workers: int = 0, cache: Path | None
     from ray.tune.search.optuna import OptunaSearch
 
     start = time.perf_counter()
-    retunes, priors, runs = adaptation_runs(config.adapt, workers, cache, online=False)
-    shared = {"retunes": {name: gains for name, (gains, _) in retunes.items()}, "priors": priors, "runs": runs}
+    retunes, priors, runs, baseline = adaptation_runs(config.adapt, workers, cache, online=False)
+    shared = {"retunes": {name: gains for name, (gains, _) in retunes.items()}, "priors": priors, "runs": runs,
+              "baseline": baseline and baseline.as_dict()}
     concurrent = config.concurrent or max(1, int(ray.cluster_resources().get("CPU", 1)))
     defaults = {k: getattr(config.adapt.retuner, k) for k in config.space}
     inside = all(low <= defaults[k] <= high for k, (low, high, _) in config.space.items())

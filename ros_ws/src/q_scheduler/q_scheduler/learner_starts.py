@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from hopper_core.control.gains import HAND_TUNED
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.online import OnlineLearner, learning_paths_problem, move_aside, q_digest
 from hopper_core.learning.qfunction import QFileError, RBFQFunction
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
@@ -47,16 +48,21 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
                  f"{len(retuner.observed)} observations, a worn prior of {len(retuner.worn_prior)}; next gains "
                  f"{retuner.gains} (the prior files are not read: the checkpoint holds what they gave)")
         return retuner
+    baseline_file = values["retune_baseline_file"]
+    baseline = StartBaseline.load(Path(baseline_file).expanduser()) if baseline_file else None
     if values["retune_prior_file"]:
-        prior = sweep_prior(Path(values["retune_prior_file"]).expanduser())
+        prior = sweep_prior(Path(values["retune_prior_file"]).expanduser(), baseline)
         source = f"the prior sweep {values['retune_prior_file']} ({len(prior)} episodes)"
     else:
         prior = [(HAND_TUNED, values["retune_prior_return"])]
         source = f"the hand-tuned gains alone at {values['retune_prior_return']:g}"
-    worn = sweep_prior(Path(values["retune_worn_prior_file"]).expanduser()) if values["retune_worn_prior_file"] else []
+    worn_file = values["retune_worn_prior_file"]
+    worn = sweep_prior(Path(worn_file).expanduser(), baseline) if worn_file else []
     if worn:
-        source += f", and at a flagged change the worn robot's sweep {values['retune_worn_prior_file']}"
-    retuner = EpisodeRetuner(prior, config, worn_prior=worn)
+        source += f", and at a flagged change the worn robot's sweep {worn_file}"
+    if baseline is not None:
+        source += f", every return adjusted for its start by the baseline {baseline_file}"
+    retuner = EpisodeRetuner(prior, config, worn_prior=worn, baseline=baseline)
     sensing = (f"a change of the robot flagged at {config.change_threshold:g} standard errors of its hops, "
                f"then what was before counts {config.forget:g} times noisier" if config.change_threshold
                else "no change detection")

@@ -54,6 +54,9 @@ PARAMS = [
               read_only=True),
     ParamSpec("retune_worn_prior_file", "", "retune: a prior sweep of a worn robot (JSON of hopper adapt, "
               "worn_prior_sweep.json), observed when a change of the robot is flagged; empty = none", read_only=True),
+    ParamSpec("retune_baseline_file", "", "retune: a start baseline (JSON of hopper adapt, start_baseline.json): "
+              "every return, the prior sweeps' too, is learned with its start's predicted share taken out; "
+              "empty = raw returns", read_only=True),
     ParamSpec("retune_prior_return", 450.0, "retune without a prior file: the return assumed for the hand-tuned "
               "gains", -1e6, 1e6, read_only=True),
     ParamSpec("retune_beta", R.beta, "retune: width of the upper bound, posterior standard deviations", 0.0, 10.0),

@@ -69,6 +69,7 @@ q_scheduler:
     # retune (one gain vector per episode by GP-UCB over ageing episode returns; hopper_core/learning/retune.py)
     retune_prior_file: ""     # a prior sweep (JSON); empty: the hand-tuned gains alone at retune_prior_return
     retune_worn_prior_file: ""  # a prior sweep of a worn robot (JSON), observed at a flagged change; empty: none
+    retune_baseline_file: ""  # a start baseline (JSON): returns learned with the start's share taken out; empty: raw
     retune_prior_return: 450.0
     retune_beta: 0.05         # width of the upper bound, posterior sds
     retune_memory: 50.0       # episodes after which an observation's noise variance has doubled

@@ -19,6 +19,10 @@ robot worn in a generic way (``worn_prior``), observed as of the change's first 
 wear starts among the gains a worn robot does well with instead of among all of them (a prior from simulated
 damage, as in Cully et al. 2015, here in its simplest form).
 
+Most of an episode's return is set by its start, which is known at the release: with a baseline
+(:mod:`hopper_core.learning.baseline`) every return, the prior's and the robot's, is observed with the start's
+predicted share taken out, which leaves the candidates' differences as they were and the noise well under half.
+
 It starts from prior observations (a pre-wear sweep: each candidate on a few episodes of the healthy robot, aged
 ``memory`` episodes), so before any wear it plays the best of them and explores little; when the gains in use
 start earning less, their mean drops below that of others that were close, and it tries those. Returns are
@@ -37,11 +41,13 @@ import numpy as np
 
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, GainsPolicy
+from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.change import ChangeConfig, ChangeDetector, Hop, hop_signature
 from hopper_core.learning.fqi import unit_gains
 from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
 
-RETUNE_VERSION = 3  # 2: the change detector's state and the changes flagged; 3: the prior of a worn robot
+RETUNE_VERSION = 4  # 2: the change detector's state and the changes flagged; 3: the prior of a worn robot;
+# 4: the start baseline
 
 RETUNE_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.08, 0.14), (5.0, 10.0, 15.0, 30.0, 45.0),
                                                           (0.05, 0.1, 0.3, 0.7)))
@@ -126,13 +132,18 @@ def pooled(index: np.ndarray, from_prior: np.ndarray, y: np.ndarray, noise_var: 
 
 
 class EpisodeRetuner(GainsPolicy):
-    """One candidate per episode by GP-UCB over aged episode returns; learns from every episode it plays."""
+    """One candidate per episode by GP-UCB over aged episode returns; learns from every episode it plays.
+
+    With a ``baseline``, the returns it learns from are adjusted for the episode's start, and so must be those of
+    ``prior`` and ``worn_prior`` (:func:`sweep_observations` does it)."""
 
     def __init__(self, prior: list[tuple[Gains, float]], config: RetuneConfig = RetuneConfig(),
-                 candidates: tuple[Gains, ...] = RETUNE_GRID, worn_prior: list[tuple[Gains, float]] = ()) -> None:
+                 candidates: tuple[Gains, ...] = RETUNE_GRID, worn_prior: list[tuple[Gains, float]] = (),
+                 baseline: StartBaseline | None = None) -> None:
         if not prior:
             raise ValueError("EpisodeRetuner needs prior observations (gains, return)")
         self.config = config
+        self.baseline = baseline
         self.candidates = tuple(dict.fromkeys([*candidates, *(g for g, _ in prior), *(g for g, _ in worn_prior)]))
         # what a worn robot earned with each candidate (a sweep in simulation): observed when a change is flagged
         self.worn_prior = [(g, float(r)) for g, r in worn_prior]
@@ -149,6 +160,7 @@ class EpisodeRetuner(GainsPolicy):
         self.current = self._choose()
         self._return: float | None = None
         self._hops: list[Hop] = []  # the complete bounds of the episode being played
+        self._release: np.ndarray | None = None  # the scheduler's state at the episode's first decision
         self._decision: tuple[int, int, np.ndarray] | None = None  # the node's last decision: bound, ns, state
 
     def reconfigure(self, config: RetuneConfig) -> None:
@@ -203,9 +215,11 @@ class EpisodeRetuner(GainsPolicy):
     # --- GainsPolicy: one vector for a whole episode, its return summed from the bounds ---
     def begin_episode(self, episode: int) -> None:
         self.finish_episode()
-        self._return, self._hops, self._decision = 0.0, [], None
+        self._return, self._hops, self._decision, self._release = 0.0, [], None, None
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
+        if bound == 0:
+            self._release = np.asarray(state, float)
         return self.gains
 
     def end_bound(self, record: BoundRecord) -> None:
@@ -223,11 +237,18 @@ class EpisodeRetuner(GainsPolicy):
         its return, and whether the robot has changed (then the next choice is made again)."""
         if self._return is not None:
             episode, played = self.episodes, self.current
-            self.observe(self.gains, self._return)
+            self.observe(self.gains, self.adjusted(self._return))
             self._return = None
             first = self.detector.update(episode, played, hop_signature(self._hops))
             if first is not None:
                 self.changed_at(first)
+
+    def adjusted(self, episode_return: float) -> float:
+        """The episode's return with its start's predicted share taken out (as it is without a baseline or a
+        release state seen)."""
+        if self.baseline is None or self._release is None:
+            return episode_return
+        return self.baseline.adjust(episode_return, self._release)
 
     def changed_at(self, first: int) -> None:
         """The robot changed at episode ``first``: what was observed before counts ``forget`` times noisier, the
@@ -246,6 +267,8 @@ class EpisodeRetuner(GainsPolicy):
         if done:
             self.finish_episode()
         elif time_ns is not None and state is not None:
+            if bound == 0:
+                self._release = np.asarray(state, float)
             last = self._decision
             if last is not None and last[0] == bound - 1:
                 self._hops.append(Hop.of(bound - 1, (time_ns - last[1]) * 1e-9, last[2]))
@@ -266,6 +289,7 @@ class EpisodeRetuner(GainsPolicy):
             "config": np.array(json.dumps(asdict(self.config))), "changes": np.array(self.changes, dtype=int),
             "worn_gains": np.array([g.as_array() for g, _ in self.worn_prior]).reshape(-1, 3),
             "worn_returns": np.array([r for _, r in self.worn_prior], dtype=float),
+            "baseline": np.array(json.dumps(None if self.baseline is None else self.baseline.as_dict())),
             **{f"detector_{k}": v for k, v in self.detector.arrays().items()}})
 
     @classmethod
@@ -276,13 +300,15 @@ class EpisodeRetuner(GainsPolicy):
         data = read_npz(path, "retuner")
         if "version" not in data:
             raise QFileError(f"{path}: not a retuner file (missing version)")
-        if data["version"].shape != () or int(data["version"]) not in (2, RETUNE_VERSION):
-            raise QFileError(f"{path}: retuner format {data['version'].tolist()!r}, this code reads 2 and "
+        if data["version"].shape != () or int(data["version"]) not in (2, 3, RETUNE_VERSION):
+            raise QFileError(f"{path}: retuner format {data['version'].tolist()!r}, this code reads 2 to "
                              f"{RETUNE_VERSION}")
         if int(data["version"]) == 2:  # before worn priors: none
             data = {**data, "worn_gains": np.empty((0, 3)), "worn_returns": np.empty(0)}
+        if int(data["version"]) < 4:  # before baselines: none
+            data = {**data, "baseline": np.array("null")}
         missing = {"candidates", "gains", "returns", "times", "episodes", "centre", "config", "changes",
-                   "detector_reference", "detector_recent", "worn_gains", "worn_returns"} - set(data)
+                   "detector_reference", "detector_recent", "worn_gains", "worn_returns", "baseline"} - set(data)
         if missing:
             raise QFileError(f"{path}: not a retuner file (missing {', '.join(sorted(missing))})")
         n = len(data["returns"])
@@ -301,9 +327,11 @@ class EpisodeRetuner(GainsPolicy):
             observed = [(Gains.from_array(g), float(r)) for g, r in zip(data["gains"], data["returns"], strict=True)]
             worn = [(Gains.from_array(g), float(r)) for g, r in zip(data["worn_gains"], data["worn_returns"],
                                                                     strict=True)]
-        except (TypeError, ValueError) as exc:
+            baseline = json.loads(str(data["baseline"]))
+            baseline = None if baseline is None else StartBaseline.from_dict(baseline)
+        except (TypeError, ValueError, KeyError) as exc:
             raise QFileError(f"{path}: {exc}") from None
-        retuner = cls(observed[:1], config or saved, candidates, worn)
+        retuner = cls(observed[:1], config or saved, candidates, worn, baseline)
         retuner.observed = [(retuner._index[g], r, float(t)) for (g, r), t in zip(observed, data["times"],
                                                                                    strict=True)]
         retuner.centre, retuner.episodes = float(data["centre"]), int(data["episodes"])
@@ -316,16 +344,25 @@ class EpisodeRetuner(GainsPolicy):
         return retuner
 
 
-def sweep_observations(data: dict[str, list]) -> list[tuple[Gains, float]]:
-    """A prior sweep (``{"candidates": [gains as dicts], "returns": [[return per start] per candidate]}``) as
-    (gains, return) observations."""
-    return [(Gains(**g), float(r)) for g, returns in zip(data["candidates"], data["returns"], strict=True)
-            for r in returns]
+def sweep_observations(data: dict[str, list], baseline: StartBaseline | None = None) -> list[tuple[Gains, float]]:
+    """A prior sweep (``{"candidates": [gains as dicts], "returns": [[return per start] per candidate], "starts":
+    [release state per start]}``) as (gains, return) observations; with a ``baseline``, adjusted for the starts
+    (ValueError if the sweep does not say what they were)."""
+    if baseline is None:
+        return [(Gains(**g), float(r)) for g, returns in zip(data["candidates"], data["returns"], strict=True)
+                for r in returns]
+    if "starts" not in data:
+        raise ValueError("a baseline needs the prior sweep's starts, and this one has none")
+    states = np.asarray(data["starts"], float)
+    return [(Gains(**g), baseline.adjust(r, s)) for g, returns in zip(data["candidates"], data["returns"],
+                                                                       strict=True)
+            for r, s in zip(returns, states, strict=True)]
 
 
-def sweep_prior(path: Path) -> list[tuple[Gains, float]]:
-    """A prior sweep written by ``hopper adapt`` (JSON: candidates and their returns on the healthy robot)."""
+def sweep_prior(path: Path, baseline: StartBaseline | None = None) -> list[tuple[Gains, float]]:
+    """A prior sweep written by ``hopper adapt`` (JSON: candidates, their returns on the healthy robot and the
+    starts), adjusted for the starts with a ``baseline``."""
     try:
-        return sweep_observations(json.loads(Path(path).read_text()))
+        return sweep_observations(json.loads(Path(path).read_text()), baseline)
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise QFileError(f"{path}: not a prior sweep ({type(exc).__name__}: {exc})") from None
