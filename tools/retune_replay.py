@@ -8,9 +8,9 @@ robot; the generic worn robot's too for a worn prior), on the other N - 10 its 1
 each return a random one of those starts' entries for the candidate played. The change detector is not simulated:
 the change is flagged after the first worn episode (``--flag 100``; the real detector needs at least 3) or never
 (``--flag none``), the two ends of what the detector does in ``make adapt``. With the start baseline (the rows
-that say so; ``make adapt``'s, fitted on its own stream of healthy starts, from its cache), every return the retuner
-learns, its prior's too, is adjusted for its start's release state (with the wear profile's IMU bias on the worn
-robot, as the robot would report it).
+that say so; ``make adapt``'s, ``results/adaptation/start_baseline.json``), every return the retuner learns, its
+prior's too, is adjusted for its start's release state (with the wear profile's IMU bias on the worn robot, as the
+robot would report it).
 
 Per setting and profile, by the landscape's means on each run's episode starts (so a run's luck with the starts
 does not count): the share of the best candidate's gain over the hand-tuned gains that the candidates played earn
@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 
 if __name__ == "__main__":  # small matrices in each worker: one thread is ten times faster
@@ -38,6 +37,7 @@ from hopper_core.control.gains import Gains
 from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig
 from hopper_core.robot.initial_conditions import SET_SPEED_SD, sample_initial_conditions
+from hopper_core.robot.wear import WearProfile
 from hopper_core.task.parallel import parallel_map
 from hopper_experiments.adapt import (
     GENERIC_WEAR,
@@ -46,13 +46,12 @@ from hopper_experiments.adapt import (
     PROFILES,
     RETUNE_CHOICE_STREAM,
     AdaptConfig,
-    fit_baseline,
     release_state,
     sweep,
 )
 
 LANDSCAPES = Path(__file__).resolve().parents[1] / "results" / "adaptation" / "landscapes.json"
-CACHE = Path(__file__).resolve().parents[1] / "results" / "cache"  # make adapt's: the baseline's episodes
+BASELINE = LANDSCAPES.with_name("start_baseline.json")  # make adapt's
 SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the generic worn robot's sweep at the flag
     "beta 0.5, forget 10 (before)": {"beta": 0.5, "forget": 10.0},
     "beta 0.5, forget 10, worn prior": {"beta": 0.5, "forget": 10.0, "worn_prior": True},
@@ -88,10 +87,11 @@ def _sweep_one(job: tuple) -> list[float]:
     return sweep((gains,), ics, robot)[0].tolist()
 
 
-def release_states(starts: int, roll_bias_deg: float = 0.0) -> np.ndarray:
-    """The landscapes' starts as the retuner sees them at the release, with this IMU roll bias."""
+def release_states(starts: int, robot: WearProfile = HEALTHY) -> np.ndarray:
+    """The landscapes' starts as the retuner sees them at the release on this robot (its IMU biases added)."""
     ics = sample_initial_conditions(starts, [PRIOR_SEED, RETUNE_CHOICE_STREAM], speed_sd=SET_SPEED_SD)
-    return np.array([release_state(ic) for ic in ics]) + np.array([0.0, 0.0, 0.0, math.radians(roll_bias_deg)])
+    bias = np.radians([0.0, 0.0, robot.pitch_bias_deg, robot.roll_bias_deg])
+    return np.array([release_state(ic) for ic in ics]) + bias
 
 
 def adjusted(returns: np.ndarray, baseline: StartBaseline | None, states: np.ndarray) -> np.ndarray:
@@ -169,7 +169,7 @@ def main() -> None:
     print("| setting | " + " | ".join(f"{p}: share at 76-100 | {p}: share over 100" for p in PROFILES)
           + " | before the wear, minus hand-tuned |")
     print("|---|" + "---:|" * (2 * len(PROFILES) + 1))
-    baseline = fit_baseline(AdaptConfig(), args.workers, CACHE)
+    baseline = StartBaseline.load(BASELINE) if any(s.get("baseline") for s in SETTINGS.values()) else None
     starts = land["healthy"].shape[1]
     for label, overrides in SETTINGS.items():
         if args.only not in label:
@@ -177,12 +177,12 @@ def main() -> None:
         overrides = dict(overrides)
         used = baseline if overrides.pop("baseline", False) else None
         healthy = adjusted(land["healthy"], used, release_states(starts))
-        generic = adjusted(land["generic"], used, release_states(starts)) if overrides.pop("worn_prior", False) \
-            else None
+        generic = adjusted(land["generic"], used, release_states(starts, GENERIC_WEAR)) \
+            if overrides.pop("worn_prior", False) else None
         config = replace(RetuneConfig(), **overrides)
         cells = []
         for name in PROFILES:
-            worn = adjusted(land[name], used, release_states(starts, PROFILES[name].roll_bias_deg))
+            worn = adjusted(land[name], used, release_states(starts, PROFILES[name]))
             jobs = [(config, candidates, healthy, worn, seed, args.flag == "100", generic)
                     for seed in range(args.runs)]
             s = shares(parallel_map(replay, jobs, args.workers), land["healthy"], land[name])

@@ -96,3 +96,40 @@ def test_a_prior_sweep_is_adjusted_for_its_starts_and_one_without_them_is_refuse
     assert [r for _, r in sweep_observations(sweep)] == [400.0, 420.0, 410.0, 440.0]  # no baseline: as measured
     with pytest.raises(ValueError, match="needs the prior sweep's starts"):
         sweep_observations({k: v for k, v in sweep.items() if k != "starts"}, baseline)
+
+
+def test_a_lost_release_learns_the_raw_return_and_an_episode_begun_by_another_policy_is_not_learned():
+    states = made_up_starts(100)
+    baseline = StartBaseline.fit(states, start_effect(states))
+    retuner = EpisodeRetuner([(HAND_TUNED, 450.0)], candidates=RETUNE_GRID[:4], baseline=baseline)
+    retuner.begin_episode(0)
+    retuner.take_bound(0, 0.0, done=False, time_ns=0, state=np.array([0.5, 0.5, 0.3, 0.3, 0.0, 0.0]))
+    retuner.take_bound(1, 300.0, done=True)
+    retuner.begin_episode(1)  # its release message lost: the first bound seen is bound 1
+    retuner.take_bound(1, 80.0, done=False)
+    retuner.take_bound(2, 90.0, done=True)
+    assert retuner.observed[-1][1] == 170.0  # as it is: no stale release of episode 0 applied
+    assert retuner.observed[-2][1] != pytest.approx(300.0)
+    retuner.begin_episode(2)
+    retuner.take_bound(0, 0.0, done=False, time_ns=0, state=np.zeros(6))
+    retuner.take_bound(1, 120.0, done=False)
+    retuner.abandon_episode()  # the node switched away and back: another policy played part of it
+    retuner.take_bound(2, 90.0, done=True)
+    assert retuner.episodes == 2  # episode 2 not learned
+    retuner.begin_episode(3)
+    retuner.take_bound(0, 0.0, done=False, time_ns=0, state=np.zeros(6))
+    retuner.take_bound(1, 40.0, done=True)
+    assert retuner.episodes == 3 and retuner.observed[-1][1] == pytest.approx(baseline.adjust(40.0, np.zeros(4)))
+
+
+def test_a_checkpoint_with_a_broken_baseline_is_refused_by_name(tmp_path):
+    states = made_up_starts(50)
+    retuner = EpisodeRetuner([(HAND_TUNED, 450.0)], baseline=StartBaseline.fit(states, start_effect(states)))
+    data = dict(np.load(retuner.save(tmp_path / "good.npz")))
+    broken = json.loads(str(data["baseline"])) | {"weights": [1.0]}
+    np.savez(tmp_path / "bad.npz", **(data | {"baseline": np.array(json.dumps(broken))}))
+    with pytest.raises(QFileError, match=r"bad\.npz: its start baseline: ValueError"):
+        EpisodeRetuner.load(tmp_path / "bad.npz")
+    np.savez(tmp_path / "foreign.npz", **(data | {"baseline": np.array(json.dumps({**broken, "features": "x"}))}))
+    with pytest.raises(QFileError, match="features 'x'"):
+        EpisodeRetuner.load(tmp_path / "foreign.npz")

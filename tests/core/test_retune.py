@@ -197,8 +197,8 @@ def test_a_flagged_change_observes_the_worn_prior_and_the_next_choice_follows_it
 def test_a_checkpoint_of_the_format_before_worn_priors_still_resumes(tmp_path):
     retuner = EpisodeRetuner(healthy_prior())
     play(retuner, 5, worn_from=10)
-    data = dict(np.load(retuner.save(tmp_path / "v3.npz")))
-    old = {k: v for k, v in data.items() if not k.startswith("worn_")} | {"version": np.array(2)}
+    data = dict(np.load(retuner.save(tmp_path / "v4.npz")))
+    old = {k: v for k, v in data.items() if not k.startswith("worn_") and k != "baseline"} | {"version": np.array(2)}
     np.savez(tmp_path / "v2.npz", **old)
     again = EpisodeRetuner.load(tmp_path / "v2.npz")
     assert again.worn_prior == [] and again.gains == retuner.gains and again.episodes == 5

@@ -37,7 +37,10 @@ def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
     assert len(prior) == len(AdaptConfig.quick().candidates) and EpisodeRetuner(prior).gains is not None
     baseline = StartBaseline.load(tmp_path / "start_baseline.json")  # and its retune_baseline_file
     adjusted = sweep_prior(tmp_path / "prior_sweep.json", baseline)
-    assert [g for g, _ in adjusted] == [g for g, _ in prior] and [r for _, r in adjusted] != [r for _, r in prior]
+    states = [release_state(ic) for ic in prior_starts(AdaptConfig.quick(), 0)]  # one start per candidate here
+    assert [g for g, _ in adjusted] == [g for g, _ in prior]
+    assert [r for _, r in adjusted] == pytest.approx([baseline.adjust(r, states[0]) for _, r in prior], abs=1e-9)
+    assert [r for _, r in adjusted] != pytest.approx([r for _, r in prior], abs=1e-3)
     assert on_disk["config"]["baseline_starts"] == 3
     assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "worn_prior_sweep.json").exists()
     assert [len(r["gp_ucb_gains"]) for r in runs] == [8]  # one per episode played

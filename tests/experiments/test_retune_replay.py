@@ -51,9 +51,12 @@ def test_repeated_candidates_are_refused_or_dropped_with_their_rows():
 
 def test_with_a_baseline_the_retuner_learns_a_landscape_less_each_start_s_predicted_share():
     from hopper_core.learning.baseline import StartBaseline
+    from hopper_experiments.adapt import PROFILES
 
-    healthy, worn = replay_tool.release_states(12), replay_tool.release_states(12, roll_bias_deg=3.0)
-    np.testing.assert_allclose(worn - healthy, [[0.0, 0.0, 0.0, np.radians(3.0)]] * 12)  # as the worn IMU reads it
+    healthy = replay_tool.release_states(12)
+    for name, bias in (("default", [0.0, 3.0]), ("weak_hip", [-4.0, 0.0])):  # (pitch, roll) deg, as its IMU reads
+        worn = replay_tool.release_states(12, PROFILES[name])
+        np.testing.assert_allclose(worn - healthy, [[0.0, 0.0, *np.radians(bias)]] * 12, atol=1e-12)
     baseline = StartBaseline.fit(healthy, 480.0 - 900.0 * healthy[:, 2] ** 2)
     land = np.array([np.full(12, 450.0), np.full(12, 470.0)])
     assert replay_tool.adjusted(land, None, healthy) is land

@@ -86,8 +86,8 @@ class AdaptConfig:
     prior_episodes: int = 10  # per candidate, healthy robot, simulation (3 let two falls of the starts set the level)
     retune_episodes: int = 30  # per candidate, worn robot: the retune's choice
     held_out_episodes: int = 200  # worn starts measuring the gains reached (0: not measured; a fall is 2 points)
-    # of the healthy robot, two random candidates each, for the start baseline (0: none). 600 by measurement: 150
-    # to 600 took the worn robots' variance of one gain vector's returns from 23,800 to 9,500-11,000
+    # of the healthy robot, two random candidates each, for the start baseline (0: none). 600: the best of fits on
+    # 150, 300 and 600 starts (tools/start_effect.py), and 1,200 episodes are minutes of simulation
     baseline_starts: int = 600
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
     candidates: tuple[Gains, ...] = tuple(dict.fromkeys((HAND_TUNED, *RETUNE_GRID)))  # the hand-tuned are on it
@@ -211,7 +211,8 @@ def prior_sweep(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) ->
 
 
 def baseline_plan(config: AdaptConfig) -> tuple[list[InitialCondition], np.ndarray]:
-    """The baseline's starts and the two candidates (indices) that play each."""
+    """The baseline's starts and the two candidates (indices) that play each, drawn independently (now and then
+    the same one twice)."""
     stream = [PRIOR_SEED, BASELINE_STREAM]
     starts = sample_initial_conditions(config.baseline_starts, stream, speed_sd=SET_SPEED_SD)
     return starts, np.random.default_rng(stream).integers(len(config.candidates), size=(len(starts), 2))
@@ -228,6 +229,11 @@ def fit_baseline(config: AdaptConfig, workers: int, cache: Path | None) -> Start
     """The start baseline of ``config`` (None if ``baseline_starts`` is 0), its episodes cached per candidate."""
     if not config.baseline_starts:
         return None
+    return StartBaseline.fit(*baseline_episodes(config, workers, cache))
+
+
+def baseline_episodes(config: AdaptConfig, workers: int, cache: Path | None) -> tuple[np.ndarray, np.ndarray]:
+    """The release states and returns the baseline is fitted on, start by start (two rows per start)."""
     starts, plan = baseline_plan(config)
     key = {"starts": config.baseline_starts, "stream": [PRIOR_SEED, BASELINE_STREAM],
            "candidates": [g.as_dict() for g in config.candidates]}
@@ -239,7 +245,7 @@ def fit_baseline(config: AdaptConfig, workers: int, cache: Path | None) -> Start
         for c in pair:
             states.append(release_state(ic))
             returns.append(next(played[c]))
-    return StartBaseline.fit(np.array(states), np.array(returns))
+    return np.array(states), np.array(returns)
 
 
 def online_run(config: AdaptConfig, name: str, seed: int, baseline_data: dict[str, Any] | None,

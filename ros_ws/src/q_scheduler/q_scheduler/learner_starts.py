@@ -44,9 +44,11 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
     An unreadable checkpoint is moved aside (and said so); an unreadable prior file refuses to start (QFileError)."""
     config = retune_config(values)
     if (retuner := resume(checkpoint, lambda path: EpisodeRetuner.load(path, config), log_error)) is not None:
+        baseline = "a start baseline" if retuner.baseline is not None else "no start baseline"
         log_info(f"retune resumed from checkpoint {checkpoint}: {retuner.episodes} episodes, "
-                 f"{len(retuner.observed)} observations, a worn prior of {len(retuner.worn_prior)}; next gains "
-                 f"{retuner.gains} (the prior files are not read: the checkpoint holds what they gave)")
+                 f"{len(retuner.observed)} observations, a worn prior of {len(retuner.worn_prior)}, {baseline}; "
+                 f"next gains {retuner.gains} (the prior and baseline files are not read: the checkpoint holds "
+                 f"what they gave)")
         return retuner
     baseline_file = values["retune_baseline_file"]
     baseline = StartBaseline.load(Path(baseline_file).expanduser()) if baseline_file else None

@@ -96,6 +96,8 @@ class SchedulerNode(Node):
         elif v["policy"] == "retune":
             if self.retuner is None:
                 self.retuner = make_retuner(v, self.checkpoint_path, self.get_logger().info, self.get_logger().error)
+            elif self.policy is not self.retuner and self._episode is not None:
+                self.retuner.abandon_episode()  # back in mid-episode: another policy played its start
             self.retuner.reconfigure(retune_config(v, self.retuner.config))
             self.policy = self.retuner
         elif v["policy"] == "schedule":

@@ -1,12 +1,11 @@
 """What the start of an episode says about its return, whatever the gains: a baseline for the retuner.
 
-An episode's return depends on its start far more than on the gains: on 200 worn starts, the mean over ten gain
-vectors varies across starts with a variance of 20,600 (return points squared) against 23,800 for one gain vector's
-returns (docs/learning.md). A retuner that plays one gain vector per episode sees that spread as noise. But the
-start is known when the episode begins, in the scheduler's state at the release (horizontal speed, pitch, roll), so
-its share can be predicted and taken out. The prediction depends on the start only, never on the gains played, so
-the difference between two candidates' adjusted means is that of their raw means (a control variate, as a
-state-dependent baseline in policy gradients).
+An episode's return depends on its start far more than on the gains (most of the spread of one gain vector's
+returns is the start's: docs/learning.md). A retuner that plays one gain vector per episode sees that spread as
+noise. But the start is known when the episode begins, in the scheduler's state at the release (horizontal speed,
+pitch, roll), so its share can be predicted and taken out. The prediction depends on the start only, never on the
+gains played, so the difference between two candidates' adjusted means is that of their raw means (a control
+variate, as a state-dependent baseline in policy gradients).
 
     adjusted return = return - (b(release state) - mean return of the episodes it was fitted on)
 
@@ -25,13 +24,16 @@ import numpy as np
 
 from hopper_core.learning.qfunction import QFileError
 
-RELEASE_STATE_NAMES = ("vx", "vy", "pitch", "roll")
-"""m/s and rad: the first four entries of the scheduler's state at an episode's first decision."""
+FEATURES = "hopper_core.learning.baseline.release_features"  # what a baseline file's weights weigh
 
 
 def release_features(states: np.ndarray) -> np.ndarray:
-    """(n, 12) features of (n, 4+) release states: the four, their squares, |v|, tilt, |v| tilt and tilt^3."""
-    s = np.atleast_2d(np.asarray(states, float))[:, :4]
+    """(n, 12) features of (n, 4+) release states, the first four entries of the scheduler's state at an episode's
+    first decision (vx, vy m/s, pitch, roll rad): the four, their squares, |v|, tilt, |v| tilt and tilt^3."""
+    s = np.atleast_2d(np.asarray(states, float))
+    if s.ndim != 2 or s.shape[1] < 4:
+        raise ValueError(f"release states need (vx, vy, pitch, roll) each, got shape {np.shape(states)}")
+    s = s[:, :4]
     speed, tilt = np.hypot(s[:, 0], s[:, 1]), np.hypot(s[:, 2], s[:, 3])
     return np.column_stack([s, s**2, speed, tilt, speed * tilt, tilt**3])
 
@@ -80,13 +82,15 @@ class StartBaseline:
 
     # --- as a file: JSON, for the node's retune_baseline_file and the retuner's checkpoint ---
     def as_dict(self) -> dict[str, object]:
-        return {"features": "hopper_core.learning.baseline.release_features", "intercept": self.intercept,
+        return {"features": FEATURES, "intercept": self.intercept,
                 "weights": np.asarray(self.weights).tolist(), "mean": np.asarray(self.mean).tolist(),
                 "scale": np.asarray(self.scale).tolist()}
 
     @classmethod
     def from_dict(cls, data: dict) -> StartBaseline:
         """ValueError (or KeyError, TypeError) if ``data`` is not what :meth:`as_dict` gives."""
+        if data.get("features") != FEATURES:
+            raise ValueError(f"features {data.get('features')!r}, this code computes {FEATURES!r}")
         return cls(float(data["intercept"]), np.array(data["weights"], float), np.array(data["mean"], float),
                    np.array(data["scale"], float))
 

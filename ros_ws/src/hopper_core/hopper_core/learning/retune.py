@@ -21,7 +21,7 @@ damage, as in Cully et al. 2015, here in its simplest form).
 
 Most of an episode's return is set by its start, which is known at the release: with a baseline
 (:mod:`hopper_core.learning.baseline`) every return, the prior's and the robot's, is observed with the start's
-predicted share taken out, which leaves the candidates' differences as they were and the noise well under half.
+predicted share taken out, which leaves the candidates' differences as they were and takes out much of the noise.
 
 It starts from prior observations (a pre-wear sweep: each candidate on a few episodes of the healthy robot, aged
 ``memory`` episodes), so before any wear it plays the best of them and explores little; when the gains in use
@@ -244,11 +244,17 @@ class EpisodeRetuner(GainsPolicy):
                 self.changed_at(first)
 
     def adjusted(self, episode_return: float) -> float:
-        """The episode's return with its start's predicted share taken out (as it is without a baseline or a
-        release state seen)."""
+        """The episode's return with its start's predicted share taken out. Without a baseline, or if no release
+        state was seen (a lost message), the return as it is: the adjustment averages zero over the starts, so a
+        raw return is the same observation, only noisier."""
         if self.baseline is None or self._release is None:
             return episode_return
         return self.baseline.adjust(episode_return, self._release)
+
+    def abandon_episode(self) -> None:
+        """The episode being played is not learned: it began under another policy (the node switched back to this
+        one in mid-episode), so its return is not one of these gains'. Learning resumes at the next episode."""
+        self._return, self._hops, self._decision, self._release = None, [], None, None
 
     def changed_at(self, first: int) -> None:
         """The robot changed at episode ``first``: what was observed before counts ``forget`` times noisier, the
@@ -327,10 +333,13 @@ class EpisodeRetuner(GainsPolicy):
             observed = [(Gains.from_array(g), float(r)) for g, r in zip(data["gains"], data["returns"], strict=True)]
             worn = [(Gains.from_array(g), float(r)) for g, r in zip(data["worn_gains"], data["worn_returns"],
                                                                     strict=True)]
+        except (TypeError, ValueError) as exc:
+            raise QFileError(f"{path}: {exc}") from None
+        try:
             baseline = json.loads(str(data["baseline"]))
             baseline = None if baseline is None else StartBaseline.from_dict(baseline)
-        except (TypeError, ValueError, KeyError) as exc:
-            raise QFileError(f"{path}: {exc}") from None
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:
+            raise QFileError(f"{path}: its start baseline: {type(exc).__name__}: {exc}") from None
         retuner = cls(observed[:1], config or saved, candidates, worn, baseline)
         retuner.observed = [(retuner._index[g], r, float(t)) for (g, r), t in zip(observed, data["times"],
                                                                                    strict=True)]
