@@ -215,7 +215,8 @@ class EpisodeRetuner(GainsPolicy):
     # --- GainsPolicy: one vector for a whole episode, its return summed from the bounds ---
     def begin_episode(self, episode: int) -> None:
         self.finish_episode()
-        self._return, self._hops, self._decision, self._release = 0.0, [], None, None
+        self.abandon_episode()  # nothing of the last episode carries over
+        self._return = 0.0
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         if bound == 0:
