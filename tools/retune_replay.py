@@ -66,6 +66,16 @@ SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the ge
     "beta 0.05, forget 2, start baseline": {"beta": 0.05, "forget": 2.0, "baseline": True},
     "beta 0.05, forget 2, start baseline, worn prior": {"beta": 0.05, "forget": 2.0, "baseline": True,
                                                         "worn_prior": True},
+    # a length scale per gain (k_foot, kp_att, kd_att): (0.3, 0.2, 0.5) is near what the marginal likelihood of the
+    # healthy sweeps gives for kp_att and kd_att; k_foot's came out long (0.85 to 10), tried at 1.0 and short at 0.1
+    "start baseline, worn prior, length scales (0.3, 0.2, 0.5)": {"baseline": True, "worn_prior": True,
+                                                                  "length_scale": (0.3, 0.2, 0.5)},
+    "start baseline, worn prior, length scales (1.0, 0.2, 0.4)": {"baseline": True, "worn_prior": True,
+                                                                  "length_scale": (1.0, 0.2, 0.4)},
+    "start baseline, worn prior, length scales (0.1, 0.2, 0.4)": {"baseline": True, "worn_prior": True,
+                                                                  "length_scale": (0.1, 0.2, 0.4)},
+    "start baseline, worn prior, prior offset sd 0.6": {"baseline": True, "worn_prior": True,
+                                                        "prior_offset_sd": 0.6},
 }
 EPISODES, PRIOR_STARTS = 100, 10  # before and after the wear; per candidate in the prior sweep
 
@@ -90,8 +100,7 @@ def _sweep_one(job: tuple) -> list[float]:
 def release_states(starts: int, robot: WearProfile = HEALTHY) -> np.ndarray:
     """The landscapes' starts as the retuner sees them at the release on this robot (its IMU biases added)."""
     ics = sample_initial_conditions(starts, [PRIOR_SEED, RETUNE_CHOICE_STREAM], speed_sd=SET_SPEED_SD)
-    bias = np.radians([0.0, 0.0, robot.pitch_bias_deg, robot.roll_bias_deg])
-    return np.array([release_state(ic) for ic in ics]) + bias
+    return np.array([release_state(ic, robot) for ic in ics])
 
 
 def adjusted(returns: np.ndarray, baseline: StartBaseline | None, states: np.ndarray) -> np.ndarray:
@@ -100,9 +109,10 @@ def adjusted(returns: np.ndarray, baseline: StartBaseline | None, states: np.nda
 
 
 def replay(job: tuple) -> tuple[list[int], list[int]]:
-    """One run: the candidates the retuner played in each of the 200 episodes, and the starts its prior sweep
-    was drawn from (the episodes are drawn from the others, so the prior says nothing of the starts played).
-    The landscapes are those the retuner learns from (adjusted, with a baseline); it is scored on the raw ones."""
+    """One run: the candidates the retuner played in each of the 200 episodes and the one it would play next (what
+    it has reached), and the starts its prior sweep was drawn from (the episodes are drawn from the others, so the
+    prior says nothing of the starts played). The landscapes are those the retuner learns from (adjusted, with a
+    baseline); it is scored on the raw ones."""
     config, candidates, healthy, worn, seed, flag, generic = job
     rng = np.random.default_rng(seed)
     order = rng.permutation(healthy.shape[1])
@@ -121,27 +131,31 @@ def replay(job: tuple) -> tuple[list[int], list[int]]:
         retuner.observe(candidates[i], float(robot[i, rng.choice(play_starts)]))
         if flag and episode == EPISODES:
             retuner.changed_at(EPISODES)
-    return played, sorted(int(j) for j in prior_starts)
+    return [*played, retuner.current], sorted(int(j) for j in prior_starts)
 
 
 def shares(runs: list[tuple[list[int], list[int]]], healthy: np.ndarray, worn: np.ndarray,
            hand_tuned: int = 0, resamples: int = 500) -> dict[str, float]:
     """Over runs, by the landscape's means on each run's episode starts: the share of the best candidate's gain
     over the hand-tuned gains that the candidates played earn after the wear (a ratio of means over runs, with a
-    bootstrap standard error), and the healthy difference before it. The best is the best on the same starts, the
+    bootstrap standard error), that of the candidate reached after 100 worn episodes (``make adapt``'s measure
+    held out), and the healthy difference before it. The best is the best on the same starts, the
     largest gain there is, so the share is if anything understated."""
-    late, after, gain, before = [], [], [], []
+    late, after, gain, before, reached = [], [], [], [], []
     for played, prior_starts in runs:
         starts = np.setdiff1d(np.arange(worn.shape[1]), prior_starts)
         w, h, p = worn[:, starts].mean(axis=1), healthy[:, starts].mean(axis=1), np.asarray(played)
-        late.append(w[p[2 * EPISODES - 25:]].mean() - w[hand_tuned])
-        after.append(w[p[EPISODES:]].mean() - w[hand_tuned])
+        late.append(w[p[2 * EPISODES - 25:2 * EPISODES]].mean() - w[hand_tuned])
+        after.append(w[p[EPISODES:2 * EPISODES]].mean() - w[hand_tuned])
+        reached.append(w[p[2 * EPISODES]] - w[hand_tuned])
         gain.append(w.max() - w[hand_tuned])
         before.append(h[p[:EPISODES]].mean() - h[hand_tuned])
-    late, after, gain = np.array(late), np.array(after), np.array(gain)
+    late, after, gain, reached = np.array(late), np.array(after), np.array(gain), np.array(reached)
     pick = np.random.default_rng(0).integers(len(runs), size=(resamples, len(runs)))
     return {"late": late.sum() / gain.sum(), "after": after.sum() / gain.sum(), "before": float(np.mean(before)),
-            "late_se": float(np.std(late[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1))}
+            "late_se": float(np.std(late[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1)),
+            "reached": reached.sum() / gain.sum(),
+            "reached_se": float(np.std(reached[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1))}
 
 
 def distinct(candidates: tuple[Gains, ...], land: dict[str, np.ndarray]
@@ -166,9 +180,9 @@ def main() -> None:
     candidates, land = distinct(tuple(Gains(**g) for g in data["candidates"]),
                                 {name: np.array(rows) for name, rows in data["returns"].items()})
     print(f"change flagged: {'at the first worn episode' if args.flag == '100' else 'never'}; {args.runs} runs each\n")
-    print("| setting | " + " | ".join(f"{p}: share at 76-100 | {p}: share over 100" for p in PROFILES)
-          + " | before the wear, minus hand-tuned |")
-    print("|---|" + "---:|" * (2 * len(PROFILES) + 1))
+    print("| setting | " + " | ".join(f"{p}: share at 76-100 | {p}: share over 100 | {p}: share reached"
+                                     for p in PROFILES) + " | before the wear, minus hand-tuned |")
+    print("|---|" + "---:|" * (3 * len(PROFILES) + 1))
     baseline = StartBaseline.load(BASELINE) if any(s.get("baseline") for s in SETTINGS.values()) else None
     starts = land["healthy"].shape[1]
     for label, overrides in SETTINGS.items():
@@ -186,7 +200,8 @@ def main() -> None:
             jobs = [(config, candidates, healthy, worn, seed, args.flag == "100", generic)
                     for seed in range(args.runs)]
             s = shares(parallel_map(replay, jobs, args.workers), land["healthy"], land[name])
-            cells += [f"{s['late']:.2f} +- {s['late_se']:.2f}", f"{s['after']:.2f}"]
+            cells += [f"{s['late']:.2f} +- {s['late_se']:.2f}", f"{s['after']:.2f}",
+                      f"{s['reached']:.2f} +- {s['reached_se']:.2f}"]
         print(f"| {label} | " + " | ".join(cells) + f" | {s['before']:+.1f} |", flush=True)  # alike per profile
 
 

@@ -82,13 +82,12 @@ def main() -> None:
     fit_states, fit_returns = baseline_episodes(config, 0, args.cache)  # two rows per start
     fits = {(n, ridge): StartBaseline.fit(fit_states[:2 * n], fit_returns[:2 * n], ridge)
             for n in (150, 300, config.baseline_starts) for ridge in (1.0, 10.0)}
-    starts = np.array([release_state(ic) for ic in held_out_starts(config)])
     figures = {}
     for name, by_gains in held_out.items():
-        bias = np.radians([0.0, 0.0, PROFILES[name].pitch_bias_deg, PROFILES[name].roll_bias_deg])
+        starts = np.array([release_state(ic, PROFILES[name]) for ic in held_out_starts(config)])
         returns = np.array(list(by_gains.values()))
-        figures[name] = profile_figures(returns, starts + bias, baseline)
-        figures[name]["variance_after_fits"] = {f"{n} starts, ridge {ridge:g}": variance_left(returns, starts + bias, b)
+        figures[name] = profile_figures(returns, starts, baseline)
+        figures[name]["variance_after_fits"] = {f"{n} starts, ridge {ridge:g}": variance_left(returns, starts, b)
                                                 for (n, ridge), b in fits.items()}
         print(name, json.dumps(figures[name], indent=1))
     if args.json:

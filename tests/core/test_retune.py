@@ -21,6 +21,22 @@ def test_the_posterior_interpolates_the_data_and_is_unsure_far_from_them():
     assert 1.9 < sd[3] <= 2.0  # far from both: the prior's sd
 
 
+def test_a_length_scale_per_gain_makes_the_model_smooth_along_one_gain_and_not_another():
+    x = np.array([[0.2, 0.2, 0.2]])
+    along_k, along_kd = np.array([[0.5, 0.2, 0.2]]), np.array([[0.2, 0.2, 0.5]])
+    one = gp_posterior(x, np.array([1.0]), np.full(1, 1e-6), np.vstack([along_k, along_kd]), 0.3, 1.0)
+    same = gp_posterior(x, np.array([1.0]), np.full(1, 1e-6), np.vstack([along_k, along_kd]), (0.3, 0.3, 0.3), 1.0)
+    np.testing.assert_allclose(same, one, atol=1e-12)  # three equal scales are the one
+    mean, _ = gp_posterior(x, np.array([1.0]), np.full(1, 1e-6), np.vstack([along_k, along_kd]), (3.0, 0.3, 0.05),
+                           1.0)
+    assert mean[0] > 0.95 and mean[1] < 0.01  # what is seen at one k_foot holds at another; not so for kd_att
+    assert RetuneConfig(length_scale=[3.0, 0.3, 0.3]).length_scale == (3.0, 0.3, 0.3)  # as a saved config reads
+    with pytest.raises(ValueError, match="one per gain"):
+        RetuneConfig(length_scale=(0.3, 0.3))
+    with pytest.raises(ValueError, match="length_scale must be > 0"):
+        RetuneConfig(length_scale=(0.3, 0.0, 0.3))
+
+
 def test_pooling_observations_of_the_same_candidate_leaves_the_posterior_as_it_was():
     rng = np.random.default_rng(3)
     x = rng.uniform(size=(4, 3))

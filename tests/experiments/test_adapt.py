@@ -4,11 +4,13 @@ reads it."""
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, sweep_prior
+from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_experiments.adapt import (
     GENERIC_WEAR,
@@ -19,6 +21,7 @@ from hopper_experiments.adapt import (
     reached_summary,
     release_state,
     run,
+    worn_prior_starts,
 )
 
 
@@ -42,7 +45,8 @@ def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
     assert [r for _, r in adjusted] == pytest.approx([baseline.adjust(r, states[0]) for _, r in prior], abs=1e-9)
     assert [r for _, r in adjusted] != pytest.approx([r for _, r in prior], abs=1e-3)
     assert on_disk["config"]["baseline_starts"] == 3
-    assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "worn_prior_sweep.json").exists()
+    assert on_disk["config"]["worn_prior"] == GENERIC_WEAR.changes() == {"spring": 0.85, "hip_torque": 0.75}
+    assert on_disk["config"]["worn_prior_episodes"] == 1
     assert [len(r["gp_ucb_gains"]) for r in runs] == [8]  # one per episode played
     assert Gains(**runs[0]["gp_ucb_reached"]) in AdaptConfig.quick().candidates  # what it plays after the horizon
     assert p["held_out_episodes"] == 2 and p["reached_gains"] == [runs[0]["gp_ucb_reached"]]
@@ -72,18 +76,27 @@ def test_a_config_that_repeats_a_candidate_or_shares_a_stream_is_refused():
         AdaptConfig(horizon=101)
     with pytest.raises(ValueError, match="block"):
         AdaptConfig(block=0)
-    for seed in (999, 10_000, 20_000):  # the retune's choice, the held-out and the baseline's starts: their own
+    for seed in (999, 10_000, 20_000, 30_000):  # the retune's choice, the held-out, the baseline's and the worn
+        # prior's starts: their own
         with pytest.raises(ValueError, match=f"must not include {seed}"):
             AdaptConfig(seeds=(0, seed))
 
 
-def test_with_a_worn_prior_it_writes_the_worn_robot_s_sweep_for_the_node(tmp_path):
-    run(replace(AdaptConfig.quick(), worn_prior=GENERIC_WEAR), tmp_path, workers=2)
+def test_the_worn_prior_is_one_sweep_of_its_own_starts_shared_by_the_seeds_and_written_for_the_node(tmp_path):
+    config = replace(AdaptConfig.quick(), seeds=(0, 1), worn_prior_episodes=2, held_out_episodes=0)
+    run(config, tmp_path, workers=2, cache=tmp_path / "cache")
     prior, worn = sweep_prior(tmp_path / "prior_sweep.json"), sweep_prior(tmp_path / "worn_prior_sweep.json")
-    assert [g for g, _ in worn] == [g for g, _ in prior] and [r for _, r in worn] != [r for _, r in prior]
-    on_disk = json.loads((tmp_path / "summary.json").read_text())
-    assert on_disk["config"]["worn_prior"] == GENERIC_WEAR.changes() == {"spring": 0.85, "hip_torque": 0.75}
+    assert [g for g, _ in worn] == [g for g, _ in prior for _ in range(2)]  # two starts per candidate
+    data = json.loads((tmp_path / "worn_prior_sweep.json").read_text())
+    assert data["starts"] == [release_state(ic, GENERIC_WEAR) for ic in worn_prior_starts(config)]
+    assert data["starts"] not in ([release_state(ic) for ic in prior_starts(config, s)] for s in config.seeds)
+    assert len(list((tmp_path / "cache").glob("adapt-worn-*.json"))) == len(config.candidates)  # once, not per seed
     assert GENERIC_WEAR not in PROFILES.values()  # the prior's robot is not one the retuner is measured on
+    run(replace(config, worn_prior=None), tmp_path / "none", workers=2, cache=tmp_path / "cache")
+    on_disk = json.loads((tmp_path / "none" / "summary.json").read_text())
+    assert on_disk["config"]["worn_prior"] is None and not (tmp_path / "none" / "worn_prior_sweep.json").exists()
+    with pytest.raises(ValueError, match="worn_prior_episodes"):
+        replace(config, worn_prior_episodes=0)
 
 
 def test_a_bad_profile_is_refused_by_name(capsys):
@@ -101,7 +114,8 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     held_out = {HAND_TUNED, Gains(**p["retune_gains"]), *(Gains(**g) for g in p["reached_gains"])}
     assert kinds.count("heldout") == len(held_out)  # the unchanged gains, the retune's and the gains reached: once each
     assert kinds.count("baseline") == len(config.candidates)  # the baseline's episodes, per candidate
-    kinds = [k for k in kinds if k not in ("heldout", "baseline")]
+    assert kinds.count("worn") == len(config.candidates)  # the worn prior's sweep, per candidate
+    kinds = [k for k in kinds if k not in ("heldout", "baseline", "worn")]
     assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
     unchanged = next(cache.glob("adapt-unchanged-*.json"))
     unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses
@@ -119,3 +133,11 @@ def test_the_release_state_of_a_start_is_what_the_retuner_sees_at_the_first_deci
     for ic in prior_starts(AdaptConfig(), 3)[:3]:
         result = run_episode(ic, EpisodeRetuner([(HAND_TUNED, 450.0)]), EpisodeConfig(), record=False)
         assert result.bounds[0].state[:4] == pytest.approx(release_state(ic), abs=1e-9)
+    worn = PROFILES["weak_hip"]  # a pitch bias of -4 degrees: the worn robot reports it, and so must the sweep's
+    for ic in prior_starts(AdaptConfig(), 3)[:2]:
+        result = run_episode(ic, EpisodeRetuner([(HAND_TUNED, 450.0)]),
+                             replace(EpisodeConfig(), robot=worn.apply(DEFAULT_PARAMS)), record=False)
+        state = result.bounds[0].state[:4]
+        assert state[2:] == pytest.approx(release_state(ic, worn)[2:], abs=1e-9)  # the angles exactly
+        assert state[:2] == pytest.approx(release_state(ic, worn)[:2], abs=3e-3)  # the speeds in a frame 4 deg off
+        assert release_state(ic, worn)[2] == pytest.approx(ic.pitch - np.radians(4.0))

@@ -20,10 +20,12 @@ CANDIDATES = (HAND_TUNED, Gains(0.08, 15.0, 0.7), Gains(0.14, 45.0, 0.7))
 def test_shares_score_the_candidates_played_on_the_starts_the_prior_did_not_see():
     healthy = np.array([[480.0] * 4, [470.0] * 4, [300.0] * 4])
     worn = np.array([[400.0, 400.0, 0.0, 0.0], [480.0, 480.0, 0.0, 0.0], [200.0] * 4])  # starts 2, 3: the prior's
-    best_from_76 = [0] * 175 + [1] * 25  # the hand-tuned gains until episode 175, then the worn best
+    best_from_76 = [0] * 175 + [1] * 25 + [1]  # the hand-tuned gains until episode 175, then the worn best
     s = replay_tool.shares([(best_from_76, [2, 3])] * 2, healthy, worn)
     assert s["late"] == 1.0 and s["after"] == 0.25 and s["before"] == 0.0 and s["late_se"] == 0.0
-    assert replay_tool.shares([([0] * 200, [2, 3])] * 2, healthy, worn)["after"] == 0.0
+    assert s["reached"] == 1.0 and s["reached_se"] == 0.0
+    left = replay_tool.shares([([0] * 200 + [2], [2, 3])] * 2, healthy, worn)  # reached the worst: 200 - 400
+    assert left["after"] == 0.0 and left["reached"] == -2.5
 
 
 def test_a_replayed_retuner_leaves_the_hand_tuned_gains_when_the_wear_makes_them_fall():
@@ -31,7 +33,7 @@ def test_a_replayed_retuner_leaves_the_hand_tuned_gains_when_the_wear_makes_them
     healthy = np.array([480.0 + 0 * starts, 470.0 + 0 * starts, 300.0 + 0 * starts])
     worn = np.array([np.where(starts % 2 == 0, 60.0, 480.0), 470.0 + 0 * starts, 200.0 + 0 * starts])
     played, prior_starts = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, True, None))
-    assert len(played) == 200 and len(prior_starts) == replay_tool.PRIOR_STARTS
+    assert len(played) == 201 and len(prior_starts) == replay_tool.PRIOR_STARTS  # and the one it would play next
     assert set(played[:100]) == {0}  # the best of the prior, no exploring
     assert played[-25:].count(1) >= 20  # after the wear: the candidate that does not fall
     never, _ = replay_tool.replay((RetuneConfig(), CANDIDATES, healthy, worn, 0, False, None))

@@ -5,9 +5,10 @@ worn after ``episodes_before`` episodes:
 
 * ``unchanged``: the hand-tuned gains throughout;
 * ``gp_ucb``: :class:`~hopper_core.learning.retune.EpisodeRetuner`, its prior a pre-wear sweep in simulation of
-  the healthy robot (every candidate on ``prior_episodes`` starts of the seed's own prior stream) and, with
-  ``--worn-prior``, the same sweep of a generic worn robot (:data:`GENERIC_WEAR`, not a profile measured), observed
-  when its change detector flags the wear; learning from every episode it plays;
+  the healthy robot (every candidate on ``prior_episodes`` starts of the seed's own prior stream) and a sweep of a
+  generic worn robot (:data:`GENERIC_WEAR`, not a profile measured; every candidate on ``worn_prior_episodes``
+  starts of a stream of its own, shared by the seeds), observed when its change detector flags the wear
+  (``--no-worn-prior``: none); learning from every episode it plays;
 * ``retune``: after the wear, the best fixed gains for the worn robot (the candidate with the best mean over
   ``retune_episodes`` worn starts of another stream, shared by the seeds): what a perfect retune would earn.
 
@@ -63,7 +64,8 @@ PRIOR_SEED = 20_261_216  # the starts of the pre-wear sweep (per seed) and of th
 RETUNE_CHOICE_STREAM = 999  # [PRIOR_SEED, this]: the worn starts that choose the retune
 HELD_OUT_STREAM = 10_000  # [PRIOR_SEED, this]: the worn starts on which the gains reached are measured
 BASELINE_STREAM = 20_000  # [PRIOR_SEED, this]: the healthy starts (and candidates) the start baseline is fitted on
-RESERVED_STREAMS = (RETUNE_CHOICE_STREAM, HELD_OUT_STREAM, BASELINE_STREAM)
+WORN_PRIOR_STREAM = 30_000  # [PRIOR_SEED, this]: the starts of the generic worn robot's sweep (the worn prior)
+RESERVED_STREAMS = (RETUNE_CHOICE_STREAM, HELD_OUT_STREAM, BASELINE_STREAM, WORN_PRIOR_STREAM)
 PROFILES = {"default": DEFAULT_WEAR, "weak_hip": WearProfile(spring=0.8, hip_torque=0.5, pitch_bias_deg=-4.0)}
 """The project's default wear, and the held-out profile of issue 13's measurement (a one-line retune, kp_att 15,
 won +96 there)."""
@@ -91,8 +93,13 @@ class AdaptConfig:
     baseline_starts: int = 600
     retuner: RetuneConfig = field(default_factory=RetuneConfig)
     candidates: tuple[Gains, ...] = tuple(dict.fromkeys((HAND_TUNED, *RETUNE_GRID)))  # the hand-tuned are on it
-    # the robot of a second sweep, observed at a flagged change; None (the default, by measurement: docs/learning.md)
-    worn_prior: WearProfile | None = None
+    # the robot of a second sweep, observed at a flagged change (None: none). On by measurement (docs/learning.md:
+    # the replays, and +6.9 [2.7, 12.2] after the default wear in make adapt); one sweep shared by the seeds, as the
+    # baseline's, since per-seed sweeps would have taken a cold make adapt past its hour
+    worn_prior: WearProfile | None = GENERIC_WEAR
+    worn_prior_episodes: int = 10  # per candidate, as the healthy prior's (what the replays and make adapt measured)
+    worn_prior_stream: int = WORN_PRIOR_STREAM  # [PRIOR_SEED, this]: its starts (another: another sweep, to see
+    # how much the result owes to the one the seeds share)
 
     def __post_init__(self) -> None:
         repeated = [g for g, n in Counter(self.candidates).items() if n > 1]
@@ -101,19 +108,24 @@ class AdaptConfig:
         if not 0 < self.block <= self.horizon <= self.episodes_after or self.held_out_episodes < 0:
             raise ValueError(f"AdaptConfig needs 0 < block <= horizon <= episodes_after and held_out_episodes >= 0, "
                              f"got {self.block}, {self.horizon}, {self.episodes_after}, {self.held_out_episodes}")
+        if self.worn_prior is not None and self.worn_prior_episodes < 1:
+            raise ValueError(f"AdaptConfig.worn_prior_episodes must be >= 1 with a worn prior, got "
+                             f"{self.worn_prior_episodes!r}")
         if self.baseline_starts < 0 or self.baseline_starts == 1:
             raise ValueError(f"AdaptConfig.baseline_starts must be 0 (no baseline) or >= 2, got "
                              f"{self.baseline_starts!r}")
-        shared = set(RESERVED_STREAMS) & set(self.seeds)
+        if self.worn_prior_stream in set(RESERVED_STREAMS) - {WORN_PRIOR_STREAM}:
+            raise ValueError(f"AdaptConfig.worn_prior_stream {self.worn_prior_stream} is another reserved stream's")
+        shared = ({*RESERVED_STREAMS, self.worn_prior_stream}) & set(self.seeds)
         if shared:  # a seed's prior sweep would be run on the starts that choose or measure the retune
             raise ValueError(f"AdaptConfig.seeds must not include {sorted(shared)[0]}: its prior stream is "
-                             f"[PRIOR_SEED, {sorted(shared)[0]}], the retune's choice's, the held-out or the "
-                             f"baseline's starts")
+                             f"[PRIOR_SEED, {sorted(shared)[0]}], the retune's choice's, the held-out, the "
+                             f"baseline's or the worn prior's starts")
 
     @classmethod
     def quick(cls) -> AdaptConfig:
         return cls(profiles=("weak_hip",), seeds=(0,), episodes_before=4, episodes_after=4, horizon=4, block=2,
-                   prior_episodes=1, retune_episodes=1, held_out_episodes=2, baseline_starts=3,
+                   prior_episodes=1, retune_episodes=1, held_out_episodes=2, baseline_starts=3, worn_prior_episodes=1,
                    candidates=(HAND_TUNED, *RETUNE_GRID[:5]))
 
 
@@ -186,10 +198,12 @@ def mean_return(gains: Gains, starts: list, profile: WearProfile) -> float:
     return float(np.mean(returns_of(FixedGainsPolicy(gains), starts, 0, profile)))
 
 
-def release_state(ic: InitialCondition) -> list[float]:
-    """What the retuner sees of a start at its first decision on a robot with no sensor bias: (vx, vy, pitch,
-    roll) of the release (the first four of the scheduler's state)."""
-    return [ic.vx, ic.vy, ic.pitch, ic.roll]
+def release_state(ic: InitialCondition, robot: WearProfile = HEALTHY) -> list[float]:
+    """What the retuner sees of a start at its first decision: (vx, vy, pitch, roll) of the release (the first
+    four of the scheduler's state), the angles with this robot's IMU biases (the speeds as without them: a pitch bias
+    of 4 degrees turns the frame they are reported in enough to change them by 0.2%)."""
+    return [ic.vx, ic.vy, float(ic.pitch + np.radians(robot.pitch_bias_deg)),
+            float(ic.roll + np.radians(robot.roll_bias_deg))]
 
 
 def prior_starts(config: AdaptConfig, seed: int) -> list[InitialCondition]:
@@ -201,13 +215,36 @@ def with_starts(config: AdaptConfig, seed: int, data: dict[str, list]) -> dict[s
     return {**data, "starts": [release_state(ic) for ic in prior_starts(config, seed)]}
 
 
-def prior_sweep(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, list]:
-    """A prior sweep of one seed (every candidate on ``prior_episodes`` starts of this robot: the healthy one, or
-    the worn one of ``config.worn_prior``), as the JSON that ``hopper_core.learning.retune.sweep_prior`` and the
-    node's ``retune_prior_file`` and ``retune_worn_prior_file`` read."""
-    returns = sweep(config.candidates, prior_starts(config, seed), robot)
-    return with_starts(config, seed, {"candidates": [g.as_dict() for g in config.candidates],
-                                      "returns": returns.tolist()})
+def prior_sweep(config: AdaptConfig, seed: int) -> dict[str, list]:
+    """The healthy robot's sweep of one seed (every candidate on ``prior_episodes`` starts), as the JSON that
+    ``hopper_core.learning.retune.sweep_prior`` and the node's ``retune_prior_file`` read (its starts are added by
+    :func:`with_starts`, after the cache)."""
+    return {"candidates": [g.as_dict() for g in config.candidates],
+            "returns": sweep(config.candidates, prior_starts(config, seed), HEALTHY).tolist()}
+
+
+def worn_prior_starts(config: AdaptConfig) -> list[InitialCondition]:
+    return sample_initial_conditions(config.worn_prior_episodes, [PRIOR_SEED, config.worn_prior_stream],
+                                     speed_sd=SET_SPEED_SD)
+
+
+def worn_prior_sweep(config: AdaptConfig, candidate: int) -> list[float]:
+    """One candidate's returns on the worn prior's starts, on the robot of ``config.worn_prior``."""
+    return returns_of(FixedGainsPolicy(config.candidates[candidate]), worn_prior_starts(config), 0,
+                      config.worn_prior)
+
+
+def worn_prior_data(config: AdaptConfig, workers: int, cache: Path | None) -> dict[str, list] | None:
+    """The generic worn robot's sweep, shared by the seeds (a job and a cache entry per candidate), as the JSON the
+    node's ``retune_worn_prior_file`` reads; None without a worn prior."""
+    if config.worn_prior is None:
+        return None
+    key = {"wear": config.worn_prior.changes(), "episodes": config.worn_prior_episodes,
+           "stream": [PRIOR_SEED, config.worn_prior_stream], "candidates": [g.as_dict() for g in config.candidates]}
+    returns = cached_calls(cache, [("worn", {**key, "candidate": c}, worn_prior_sweep, (config, c))
+                                   for c in range(len(config.candidates))], workers)
+    return {"candidates": [g.as_dict() for g in config.candidates], "returns": returns,
+            "starts": [release_state(ic, config.worn_prior) for ic in worn_prior_starts(config)]}
 
 
 def baseline_plan(config: AdaptConfig) -> tuple[list[InitialCondition], np.ndarray]:
@@ -312,12 +349,10 @@ def reached_summary(runs: list[dict[str, Any]], retune: Gains, held_out: dict[Ga
                 ("fraction_of_retune_reached_ci_high", share.high))}}
 
 
-def prior_key(config: AdaptConfig, seed: int, robot: WearProfile = HEALTHY) -> dict[str, Any]:
-    """What a seed's prior sweep of this robot depends on (its cache key, with the simulation code; the healthy
-    robot's key is the one it had before worn sweeps existed)."""
-    worn = {"wear": robot.changes()} if robot.changes() else {}
+def prior_key(config: AdaptConfig, seed: int) -> dict[str, Any]:
+    """What a seed's prior sweep depends on (its cache key, with the simulation code)."""
     return {"seed": seed, "prior_episodes": config.prior_episodes,
-            "candidates": [g.as_dict() for g in config.candidates], **worn}
+            "candidates": [g.as_dict() for g in config.candidates]}
 
 
 def choose_retunes(config: AdaptConfig, workers: int, cache: Path | None = None
@@ -372,17 +407,18 @@ Sweep = dict[str, list]  # a prior sweep's JSON: its candidates and their return
 def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, online: bool = True
                     ) -> tuple[dict[str, tuple[Gains, list[float]]], dict[int, list[Sweep]], list[dict[str, Any]],
                                StartBaseline | None]:
-    """The retune of every profile, the prior sweeps of every seed (healthy, and worn if ``config.worn_prior``),
-    the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached) and, with ``online``, the
-    retuner's, all in one batch; and the start baseline."""
+    """The retune of every profile, the prior sweeps of every seed (its healthy one, and the worn one shared by the
+    seeds if ``config.worn_prior``), the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached)
+    and, with ``online``, the retuner's, all in one batch; and the start baseline."""
     retunes = choose_retunes(config, workers, cache)
     baseline = fit_baseline(config, workers, cache)
     for name, (gains, _) in retunes.items():
         print(f"{name}: retune {gains}", file=sys.stderr, flush=True)
-    robots = [HEALTHY] + ([config.worn_prior] if config.worn_prior is not None else [])
-    sweeps = iter(cached_calls(cache, [("prior", prior_key(config, seed, robot), prior_sweep, (config, seed, robot))
-                                       for seed in config.seeds for robot in robots], workers))
-    priors = {seed: [with_starts(config, seed, next(sweeps)) for _ in robots] for seed in config.seeds}
+    worn = worn_prior_data(config, workers, cache)
+    sweeps = cached_calls(cache, [("prior", prior_key(config, seed), prior_sweep, (config, seed))
+                                  for seed in config.seeds], workers)
+    priors = {seed: [with_starts(config, seed, data)] + ([worn] if worn is not None else [])
+              for seed, data in zip(config.seeds, sweeps, strict=True)}
     pairs = [(name, seed) for name in config.profiles for seed in config.seeds]
     calls = []
     for name, seed in pairs:
@@ -419,7 +455,8 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
         "episodes_before": config.episodes_before, "episodes_after": config.episodes_after,
         "horizon": config.horizon, "block": config.block, "prior_episodes": config.prior_episodes,
         "retune_episodes": config.retune_episodes, "held_out_episodes": config.held_out_episodes,
-        "baseline_starts": config.baseline_starts,
+        "baseline_starts": config.baseline_starts, "worn_prior_episodes": config.worn_prior_episodes,
+        "worn_prior_stream": config.worn_prior_stream,
         "retuner": config.retuner.__dict__,
         "worn_prior": None if config.worn_prior is None else config.worn_prior.changes(),
         "candidates": len(config.candidates)}, "profiles": profiles}
@@ -444,8 +481,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profiles", help=f"comma-separated, of {', '.join(PROFILES)} (default: all)")
     parser.add_argument("--seeds", type=int, help="seeds (default 10)")
     parser.add_argument("--quick", action="store_true", help="a tiny run to check the pipeline")
-    parser.add_argument("--worn-prior", action="store_true",
-                        help="give the retuner a sweep of a generic worn robot, observed when it flags a change")
+    parser.add_argument("--no-worn-prior", action="store_true",
+                        help="no sweep of a generic worn robot (by default observed when the retuner flags a change)")
+    parser.add_argument("--worn-prior-stream", type=int,
+                        help=f"the stream of the worn prior's starts (default {WORN_PRIOR_STREAM}): another sweep")
     parser.add_argument("--no-baseline", action="store_true",
                         help="no start baseline: the retuner learns from the raw returns")
     parser.add_argument("--workers", type=int, default=0)
@@ -460,10 +499,15 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             parser.error(f"unknown profile {unknown[0]!r}; the profiles are {', '.join(PROFILES)}")
         config = replace(config, profiles=tuple(args.profiles.split(",")))
-    if args.worn_prior:
-        config = replace(config, worn_prior=GENERIC_WEAR)
+    if args.no_worn_prior:
+        config = replace(config, worn_prior=None)
     if args.no_baseline:
         config = replace(config, baseline_starts=0)
+    if args.worn_prior_stream is not None:
+        try:
+            config = replace(config, worn_prior_stream=args.worn_prior_stream)
+        except ValueError as exc:
+            parser.error(str(exc))
     if args.seeds is not None:
         if args.seeds < 1:
             parser.error("--seeds must be >= 1")

@@ -61,7 +61,9 @@ class RetuneConfig:
     # and forgot so much that the share of the retune 76-100 episodes after a wear was about half, in expectation
     beta: float = 0.05  # width of the upper bound, in posterior sds
     memory: float = 50.0  # episodes after which an observation's noise variance has doubled
-    length_scale: float = 0.3  # of the kernel, in unit gains (a third of a safe range)
+    # of the kernel, in unit gains (a third of a safe range); three values, one per gain (k_foot, kp_att, kd_att),
+    # for a kernel that is smoother along some gains than others
+    length_scale: float | tuple[float, float, float] = 0.3
     amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
     noise: float = 1.0  # sd of one episode's return about its gains' mean (a fall costs ~4), in units of ``scale``
     # 0 and 0 by measurement: a learned common level makes a drop of the gains in use a drop of every candidate,
@@ -80,8 +82,13 @@ class RetuneConfig:
         self.change_config  # noqa: B018  # ValueError if its settings are bad
         if not self.forget >= 1:
             raise ValueError(f"RetuneConfig.forget must be >= 1, got {self.forget!r}")
+        if isinstance(self.length_scale, (list, tuple)):  # a list from a saved config's JSON
+            object.__setattr__(self, "length_scale", tuple(float(v) for v in self.length_scale))
+            if len(self.length_scale) != 3:
+                raise ValueError(f"RetuneConfig.length_scale must be one value or three (one per gain), got "
+                                 f"{self.length_scale!r}")
         for name in ("memory", "length_scale", "amplitude", "noise", "scale"):
-            if not getattr(self, name) > 0:
+            if not np.all(np.asarray(getattr(self, name)) > 0):
                 raise ValueError(f"RetuneConfig.{name} must be > 0, got {getattr(self, name)!r}")
         for name in ("beta", "level_sd", "prior_offset_sd"):
             if not getattr(self, name) >= 0:
@@ -92,13 +99,15 @@ class RetuneConfig:
         return ChangeConfig(self.change_threshold, self.change_window, self.change_reference)
 
 
-def matern52(a: np.ndarray, b: np.ndarray, length_scale: float) -> np.ndarray:
-    """The Matern-5/2 kernel between rows of ``a`` and ``b`` (unit amplitude)."""
-    r = np.sqrt(5.0) * np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1) / length_scale
+def matern52(a: np.ndarray, b: np.ndarray, length_scale: float | tuple[float, ...]) -> np.ndarray:
+    """The Matern-5/2 kernel between rows of ``a`` and ``b`` (unit amplitude); one length scale, or one per
+    column."""
+    r = np.sqrt(5.0) * np.linalg.norm((a[:, None, :] - b[None, :, :]) / np.asarray(length_scale), axis=-1)
     return (1.0 + r + r * r / 3.0) * np.exp(-r)
 
 
-def gp_posterior(x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, query: np.ndarray, length_scale: float,
+def gp_posterior(x: np.ndarray, y: np.ndarray, noise_var: np.ndarray, query: np.ndarray,
+                 length_scale: float | tuple[float, ...],
                  amplitude: float, level_sd: float = 0.0, prior_offset_sd: float = 0.0,
                  from_prior: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Posterior mean and sd at ``query`` of a GP observed at ``x`` with per-observation noise.
