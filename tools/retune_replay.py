@@ -152,10 +152,12 @@ def shares(runs: list[tuple[list[int], list[int]]], healthy: np.ndarray, worn: n
         before.append(h[p[:EPISODES]].mean() - h[hand_tuned])
     late, after, gain, reached = np.array(late), np.array(after), np.array(gain), np.array(reached)
     pick = np.random.default_rng(0).integers(len(runs), size=(resamples, len(runs)))
+
+    def share_se(part: np.ndarray) -> float:  # of the ratio of sums, runs resampled
+        return float(np.std(part[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1))
+
     return {"late": late.sum() / gain.sum(), "after": after.sum() / gain.sum(), "before": float(np.mean(before)),
-            "late_se": float(np.std(late[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1)),
-            "reached": reached.sum() / gain.sum(),
-            "reached_se": float(np.std(reached[pick].sum(axis=1) / gain[pick].sum(axis=1), ddof=1))}
+            "late_se": share_se(late), "reached": reached.sum() / gain.sum(), "reached_se": share_se(reached)}
 
 
 def distinct(candidates: tuple[Gains, ...], land: dict[str, np.ndarray]
