@@ -8,21 +8,33 @@ import numpy as np
 import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
+from hopper_core.control.policy import FixedGainsPolicy
 from hopper_core.learning.baseline import StartBaseline
-from hopper_core.learning.retune import RETUNE_GRID, EpisodeRetuner, sweep_prior
+from hopper_core.learning.retune import (
+    RETUNE_GRID,
+    EpisodeRetuner,
+    RetuneConfig,
+    sweep_observations,
+    sweep_prior,
+)
 from hopper_core.robot.params import DEFAULT_PARAMS
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_experiments.adapt import (
     GENERIC_WEAR,
     PROFILES,
     AdaptConfig,
+    fixed_run,
     main,
+    online_runs,
     prior_starts,
     reached_summary,
     release_state,
+    retuner_settings,
+    returns_of,
     run,
     worn_prior_starts,
 )
+from hopper_experiments.wear import wear_starts
 
 
 def test_a_quick_adaptation_run_writes_what_a_reader_expects(tmp_path):
@@ -106,6 +118,17 @@ def test_a_bad_profile_is_refused_by_name(capsys):
     assert "unknown profile 'rusty'" in capsys.readouterr().err
 
 
+def test_a_retuner_setting_is_read_from_the_command_line_and_a_bad_one_is_refused_by_name(capsys):
+    config = retuner_settings(["prior_offset_sd=0.6", "change_window=4", "length_scale=0.3,0.2,0.5"])
+    assert (config.prior_offset_sd, config.change_window, config.length_scale) == (0.6, 4, (0.3, 0.2, 0.5))
+    assert config.beta == RetuneConfig().beta  # the rest as it was
+    for bad, says in (("beta", "NAME=VALUE"), ("speed=1", "'speed'"), ("beta=high", "'high'"),
+                      ("change_window=2.5", "'2.5'"), ("beta=-1", "beta must be >= 0")):
+        with pytest.raises(SystemExit) as exc:
+            main(["--quick", "--retuner", bad])
+        assert exc.value.code == 2 and says in capsys.readouterr().err
+
+
 def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_same_numbers(tmp_path):
     config, cache = AdaptConfig.quick(), tmp_path / "cache"
     first = run(config, tmp_path / "a", workers=2, cache=cache)
@@ -116,14 +139,36 @@ def test_a_second_run_takes_the_fixed_gains_runs_from_the_cache_and_gives_the_sa
     assert kinds.count("baseline") == len(config.candidates)  # the baseline's episodes, per candidate
     assert kinds.count("worn") == len(config.candidates)  # the worn prior's sweep, per candidate
     kinds = [k for k in kinds if k not in ("heldout", "baseline", "worn")]
-    assert kinds == ["choice", "prior", "retune", "unchanged"]  # one profile, one seed: one of each
-    unchanged = next(cache.glob("adapt-unchanged-*.json"))
-    unchanged.write_text(json.dumps([450.0] * 8))  # what the cache holds is what the second run uses
+    after = 1 if Gains(**p["retune_gains"]) == HAND_TUNED else 2  # the unchanged gains and the retune's, worn
+    assert kinds == ["after"] * after + ["before", "choice", "prior"]  # one profile, one seed
+    before = next(cache.glob("adapt-before-*.json"))
+    before.write_text(json.dumps([450.0] * 4))  # what the cache holds is what the second run uses
     second = run(config, tmp_path / "b", workers=2, cache=cache)
     runs = json.loads((tmp_path / "b" / "runs.json").read_text())
-    assert runs[0]["unchanged"] == [450.0] * 8
+    assert runs[0]["unchanged"][:4] == [450.0] * 4
+    assert runs[0]["unchanged"][4:] == json.loads((tmp_path / "a" / "runs.json").read_text())[0]["unchanged"][4:]
     assert runs[0]["gp_ucb"] == json.loads((tmp_path / "a" / "runs.json").read_text())[0]["gp_ucb"]
     assert second["profiles"]["weak_hip"]["retune_gains"] == first["profiles"]["weak_hip"]["retune_gains"]
+
+
+def test_the_episodes_before_the_wear_are_played_once_for_every_profile_and_change_no_number():
+    """The learner's and the unchanged gains' episodes before the wear are shared by the profiles: each profile's
+    runs are those of one learner (and one fixed policy) playing the seed's whole sequence on its own."""
+    config = replace(AdaptConfig.quick(), profiles=tuple(PROFILES), baseline_starts=0, worn_prior=None,
+                     candidates=(HAND_TUNED, *RETUNE_GRID[:3]))
+    sweep = {"candidates": [g.as_dict() for g in config.candidates],
+             "returns": [[400.0 + 10 * i] for i in range(len(config.candidates))]}
+    shared = online_runs(config, 0, None, sweep)
+    w = config.episodes_before
+    starts = wear_starts(0, w + config.episodes_after)
+    for name in PROFILES:
+        alone = EpisodeRetuner(sweep_observations(sweep), config.retuner, config.candidates)
+        assert shared[name]["gp_ucb"] == returns_of(alone, starts, w, PROFILES[name])
+        assert shared[name]["gp_ucb_gains"] == [alone.candidates[i].as_dict() for i in alone.played]
+        assert (fixed_run(config, None, 0, HAND_TUNED) + fixed_run(config, name, 0, HAND_TUNED)
+                == returns_of(FixedGainsPolicy(HAND_TUNED), starts, w, PROFILES[name]))
+    assert shared["default"]["gp_ucb"][:w] == shared["weak_hip"]["gp_ucb"][:w]
+    assert shared["default"]["gp_ucb"][w:] != shared["weak_hip"]["gp_ucb"][w:]  # the wear is each profile's
 
 
 def test_the_release_state_of_a_start_is_what_the_retuner_sees_at_the_first_decision():

@@ -28,11 +28,14 @@ starts: (reached - unchanged) / (retune - unchanged), resampling seeds and start
 
 Everything but the online learner's runs (the prior sweeps, the retune's choice, the fixed gains' runs) is kept in
 the cache, keyed by its settings and the simulation's code, so a change of the learner reruns only its episodes.
+The episodes before the wear are the same for every profile (the same starts, the healthy robot, a deterministic
+learner), so they are played once per seed and the profiles go on from there.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import hashlib
 import json
 import sys
@@ -165,23 +168,27 @@ def cached_calls(cache: Path | None, calls: list[tuple[str, dict[str, Any] | Non
                  workers: int) -> list[Any]:
     """``fn(*args)`` (JSON-able) of each ``(kind, key, fn, args)``: from the cache where the same settings and
     simulation code made it, the rest in one batch on the current backend, stored by this process (the driver:
-    workers need no shared file system)."""
+    workers need no shared file system). Calls of the same cache entry are made once."""
     paths = [cache_file(cache, kind, key) for kind, key, _, _ in calls]
     values = [json.loads(p.read_text()) if p is not None and p.is_file() else None for p in paths]
-    todo = [i for i, v in enumerate(values) if v is None]
+    first = {p: i for i, p in reversed(list(enumerate(paths))) if p is not None}  # the first call of each entry
+    todo = [i for i, v in enumerate(values) if v is None and (paths[i] is None or first[paths[i]] == i)]
     for i, value in zip(todo, parallel_map(_call, [calls[i][2:] for i in todo], workers), strict=True):
         values[i] = keep(paths[i], value)
-    return values
+    return [values[first[p]] if v is None and p is not None else v for p, v in zip(paths, values, strict=True)]
 
 
-def returns_of(policy: GainsPolicy, starts: list, healthy_until: int, profile: WearProfile) -> list[float]:
-    """The returns of ``policy`` over these starts in order, the robot worn from episode ``healthy_until``."""
+def returns_of(policy: GainsPolicy, starts: list, healthy_until: int, profile: WearProfile, first: int = 0
+               ) -> list[float]:
+    """The returns of ``policy`` over these starts in order, the robot worn from episode ``healthy_until`` (of
+    these starts); ``first`` is the number the policy is told the first of them has."""
     healthy = EpisodeConfig()
     worn = replace(healthy, robot=profile.apply(DEFAULT_PARAMS))
     out = []
     with HopperSim(healthy.robot) as sim:
         for episode, ic in enumerate(starts):
-            result = run_episode(ic, policy, worn if episode >= healthy_until else healthy, sim=sim, episode=episode)
+            result = run_episode(ic, policy, worn if episode >= healthy_until else healthy, sim=sim,
+                                 episode=first + episode)
             out.append(float(result.total_reward))
     if isinstance(policy, EpisodeRetuner):
         policy.finish_episode()
@@ -285,28 +292,39 @@ def baseline_episodes(config: AdaptConfig, workers: int, cache: Path | None) -> 
     return np.array(states), np.array(returns)
 
 
-def online_run(config: AdaptConfig, name: str, seed: int, baseline_data: dict[str, Any] | None,
-               sweep_data: dict[str, list], worn_data: dict[str, list] | None = None) -> dict[str, Any]:
-    """The GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep (and, observed at a
-    flagged change, its sweep of the worn robot of ``config.worn_prior``), adjusted for the starts by the baseline
-    (:meth:`StartBaseline.as_dict`) if there is one."""
+def online_runs(config: AdaptConfig, seed: int, baseline_data: dict[str, Any] | None,
+                sweep_data: dict[str, list], worn_data: dict[str, list] | None = None) -> dict[str, dict[str, Any]]:
+    """Per profile, the GP-UCB retuner's returns over the seed's starts, its prior the seed's pre-wear sweep (and,
+    observed at a flagged change, its sweep of the worn robot of ``config.worn_prior``), adjusted for the starts by
+    the baseline (:meth:`StartBaseline.as_dict`) if there is one.
+
+    The episodes before the wear are the same for every profile (the same starts, the healthy robot, a
+    deterministic learner), so they are played once and a copy of the learner goes on into each profile's wear."""
     baseline = None if baseline_data is None else StartBaseline.from_dict(baseline_data)
     learner = EpisodeRetuner(sweep_observations(sweep_data, baseline), config.retuner, config.candidates,
                              sweep_observations(worn_data, baseline) if worn_data is not None else [], baseline)
-    online = returns_of(learner, wear_starts(seed, config.episodes_before + config.episodes_after),
-                        config.episodes_before, PROFILES[name])
-    played = [learner.candidates[i].as_dict() for i in learner.played]
-    reached = learner.candidates[[*learner.played, learner.current][config.episodes_before + config.horizon]]
-    return {"gp_ucb": online, "gp_ucb_changes": learner.changes, "gp_ucb_gains": played,
-            "gp_ucb_reached": reached.as_dict()}
+    w = config.episodes_before
+    starts = wear_starts(seed, w + config.episodes_after)
+    before = returns_of(learner, starts[:w], w, HEALTHY)
+    out = {}
+    for name in config.profiles:
+        worn = copy.deepcopy(learner)
+        online = before + returns_of(worn, starts[w:], 0, PROFILES[name], first=w)
+        reached = worn.candidates[[*worn.played, worn.current][w + config.horizon]]
+        out[name] = {"gp_ucb": online, "gp_ucb_changes": worn.changes,
+                     "gp_ucb_gains": [worn.candidates[i].as_dict() for i in worn.played],
+                     "gp_ucb_reached": reached.as_dict()}
+    return out
 
 
-def fixed_run(config: AdaptConfig, name: str, seed: int, gains: Gains, after_only: bool) -> list[float]:
-    """Fixed gains over the seed's starts (the robot worn from ``episodes_before``), or over its worn ones only."""
+def fixed_run(config: AdaptConfig, name: str | None, seed: int, gains: Gains) -> list[float]:
+    """Fixed gains over the seed's starts before the wear (``name`` None: the healthy robot, the same for every
+    profile), or over its starts after it on the worn robot of profile ``name``."""
     starts = wear_starts(seed, config.episodes_before + config.episodes_after)
-    if after_only:
-        return returns_of(FixedGainsPolicy(gains), starts[config.episodes_before:], 0, PROFILES[name])
-    return returns_of(FixedGainsPolicy(gains), starts, config.episodes_before, PROFILES[name])
+    if name is None:
+        return returns_of(FixedGainsPolicy(gains), starts[:config.episodes_before], 0, HEALTHY)
+    return returns_of(FixedGainsPolicy(gains), starts[config.episodes_before:], 0, PROFILES[name],
+                      first=config.episodes_before)
 
 
 def held_out_starts(config: AdaptConfig) -> list:
@@ -409,7 +427,8 @@ def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, onlin
                                StartBaseline | None]:
     """The retune of every profile, the prior sweeps of every seed (its healthy one, and the worn one shared by the
     seeds if ``config.worn_prior``), the runs of every (profile, seed): the fixed gains' (unchanged, retune; cached)
-    and, with ``online``, the retuner's, all in one batch; and the start baseline."""
+    and, with ``online``, the retuner's, all in one batch; and the start baseline. The episodes before the wear,
+    the unchanged gains' and the retuner's, are the same for every profile and played once per seed."""
     retunes = choose_retunes(config, workers, cache)
     baseline = fit_baseline(config, workers, cache)
     for name, (gains, _) in retunes.items():
@@ -420,19 +439,25 @@ def adaptation_runs(config: AdaptConfig, workers: int, cache: Path | None, onlin
     priors = {seed: [with_starts(config, seed, data)] + ([worn] if worn is not None else [])
               for seed, data in zip(config.seeds, sweeps, strict=True)}
     pairs = [(name, seed) for name in config.profiles for seed in config.seeds]
+    run_key = {"before": config.episodes_before, "after": config.episodes_after}
     calls = []
+    if online:  # never kept: the learner is what changes; first, as the longest jobs of the batch
+        calls += [("online", None, online_runs, (config, seed, baseline and baseline.as_dict(), *priors[seed]))
+                  for seed in config.seeds]
+    calls += [("before", {**run_key, "seed": seed, "gains": HAND_TUNED.as_dict()}, fixed_run,
+               (config, None, seed, HAND_TUNED)) for seed in config.seeds]
     for name, seed in pairs:
-        worn = {"seed": seed, "wear": PROFILES[name].changes(), "before": config.episodes_before,
-                "after": config.episodes_after}
-        calls += [("unchanged", worn, fixed_run, (config, name, seed, HAND_TUNED, False)),
-                  ("retune", {**worn, "gains": retunes[name][0].as_dict()}, fixed_run,
-                   (config, name, seed, retunes[name][0], True))]
-        if online:  # never kept: the learner is what changes
-            calls.append(("online", None, online_run, (config, name, seed, baseline and baseline.as_dict(),
-                                                       *priors[seed])))
+        for gains in (HAND_TUNED, retunes[name][0]):
+            calls.append(("after", {**run_key, "seed": seed, "wear": PROFILES[name].changes(),
+                                    "gains": gains.as_dict()}, fixed_run, (config, name, seed, gains)))
     values = iter(cached_calls(cache, calls, workers))
-    runs = [{"profile": name, "seed": seed, "unchanged": next(values), "retune": next(values),
-             **(next(values) if online else {})} for name, seed in pairs]
+    learned = {seed: next(values) for seed in config.seeds} if online else {}
+    before = {seed: next(values) for seed in config.seeds}
+    runs = []
+    for name, seed in pairs:
+        unchanged_after, retune = next(values), next(values)
+        runs.append({"profile": name, "seed": seed, "unchanged": before[seed] + unchanged_after, "retune": retune,
+                     **(learned[seed][name] if online else {})})
     return retunes, priors, runs, baseline
 
 
@@ -475,6 +500,29 @@ def run(config: AdaptConfig, out_dir: Path, workers: int = 0, cache: Path | None
     return summary
 
 
+def retuner_settings(texts: list[str], base: RetuneConfig | None = None) -> RetuneConfig:
+    """``base`` (the defaults if None) with ``NAME=VALUE`` items of its fields set (ValueError naming the bad
+    item); ``length_scale`` takes one value or three, comma-separated."""
+    base = base if base is not None else RetuneConfig()
+    kinds = {k: type(v) for k, v in base.__dict__.items()}
+    changes: dict[str, Any] = {}
+    for text in texts:
+        name, sep, value = text.partition("=")
+        if not sep:
+            raise ValueError(f"{text!r}: expected NAME=VALUE")
+        if name not in kinds:
+            raise ValueError(f"{text!r}: {name!r} is not a setting of the retuner ({', '.join(sorted(kinds))})")
+        try:
+            if name == "length_scale":
+                parts = tuple(float(v) for v in value.split(","))
+                changes[name] = parts[0] if len(parts) == 1 else parts
+            else:
+                changes[name] = int(value) if kinds[name] is int else float(value)
+        except ValueError:
+            raise ValueError(f"{text!r}: {value!r} is not a number of the kind {name} takes") from None
+    return replace(base, **changes)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hopper adapt", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/adaptation"))
@@ -487,6 +535,8 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"the stream of the worn prior's starts (default {WORN_PRIOR_STREAM}): another sweep")
     parser.add_argument("--no-baseline", action="store_true",
                         help="no start baseline: the retuner learns from the raw returns")
+    parser.add_argument("--retuner", action="append", default=[], metavar="NAME=VALUE",
+                        help="a setting of the retuner (RetuneConfig), e.g. prior_offset_sd=0.6; repeatable")
     parser.add_argument("--workers", type=int, default=0)
     add_backend_options(parser)
     parser.add_argument("--cache", type=Path, default=Path("results/cache"),
@@ -506,6 +556,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.worn_prior_stream is not None:
         try:
             config = replace(config, worn_prior_stream=args.worn_prior_stream)
+        except ValueError as exc:
+            parser.error(str(exc))
+    if args.retuner:
+        try:
+            config = replace(config, retuner=retuner_settings(args.retuner, config.retuner))
         except ValueError as exc:
             parser.error(str(exc))
     if args.seeds is not None:

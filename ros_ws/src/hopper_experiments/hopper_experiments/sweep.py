@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from hopper_core.learning.retune import RetuneConfig
-from hopper_experiments.adapt import PROFILES, AdaptConfig, adaptation_runs, online_run, summarise
+from hopper_experiments.adapt import PROFILES, AdaptConfig, adaptation_runs, online_runs, summarise
 from hopper_experiments.experiment_cli import on_backend
 
 TUNING_SEED = 100
@@ -93,8 +93,8 @@ def objective(config: AdaptConfig, runs: list[dict[str, Any]]) -> float:
 def trial_result(config: AdaptConfig, params: dict[str, float], shared: dict[str, Any]) -> dict[str, Any]:
     """The retuner with ``params`` on every (profile, seed): the objective and each profile's adapt summary."""
     config = replace(config, retuner=replace(config.retuner, **params))
-    runs = [{**fixed, **online_run(config, fixed["profile"], fixed["seed"], shared["baseline"],
-                                   *shared["priors"][fixed["seed"]])} for fixed in shared["runs"]]
+    learned = {seed: online_runs(config, seed, shared["baseline"], *shared["priors"][seed]) for seed in config.seeds}
+    runs = [{**fixed, **learned[fixed["seed"]][fixed["profile"]]} for fixed in shared["runs"]]
     return {"objective": objective(config, runs),
             "profiles": {name: summarise(config, runs, name, shared["retunes"][name]) for name in config.profiles}}
 
