@@ -52,6 +52,9 @@ from hopper_experiments.adapt import (
 
 LANDSCAPES = Path(__file__).resolve().parents[1] / "results" / "adaptation" / "landscapes.json"
 BASELINE = LANDSCAPES.with_name("start_baseline.json")  # make adapt's
+REPLAY_BASE = {"prior_offset_sd": 0.0}
+"""The settings of every row beyond its label's: RetuneConfig's defaults of the replays that chose them (the learned
+offset of the prior came on after them, by the last row)."""
 SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the generic worn robot's sweep at the flag
     "beta 0.5, forget 10 (before)": {"beta": 0.5, "forget": 10.0},
     "beta 0.5, forget 10, worn prior": {"beta": 0.5, "forget": 10.0, "worn_prior": True},
@@ -59,7 +62,7 @@ SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the ge
     "beta 0.1, forget 10": {"beta": 0.1, "forget": 10.0},
     "beta 0.1, forget 3": {"beta": 0.1, "forget": 3.0},
     "beta 0.1, forget 2": {"beta": 0.1, "forget": 2.0},
-    "beta 0.05, forget 2 (the default)": {"beta": 0.05, "forget": 2.0},
+    "beta 0.05, forget 2": {"beta": 0.05, "forget": 2.0},
     "beta 0.05, forget 2, worn prior": {"beta": 0.05, "forget": 2.0, "worn_prior": True},
     "beta 0, forget 2": {"beta": 0.0, "forget": 2.0},
     "beta 0.05, forget 2, prior offset sd 0.5": {"beta": 0.05, "forget": 2.0, "prior_offset_sd": 0.5},
@@ -74,8 +77,8 @@ SETTINGS = {  # label: RetuneConfig overrides, and "worn_prior": True for the ge
                                                                   "length_scale": (1.0, 0.2, 0.4)},
     "start baseline, worn prior, length scales (0.1, 0.2, 0.4)": {"baseline": True, "worn_prior": True,
                                                                   "length_scale": (0.1, 0.2, 0.4)},
-    "start baseline, worn prior, prior offset sd 0.6": {"baseline": True, "worn_prior": True,
-                                                        "prior_offset_sd": 0.6},
+    "start baseline, worn prior, prior offset sd 0.6 (the default)": {"baseline": True, "worn_prior": True,
+                                                                      "prior_offset_sd": 0.6},
 }
 EPISODES, PRIOR_STARTS = 100, 10  # before and after the wear; per candidate in the prior sweep
 
@@ -195,7 +198,7 @@ def main() -> None:
         healthy = adjusted(land["healthy"], used, release_states(starts))
         generic = adjusted(land["generic"], used, release_states(starts, GENERIC_WEAR)) \
             if overrides.pop("worn_prior", False) else None
-        config = replace(RetuneConfig(), **overrides)
+        config = replace(RetuneConfig(), **{**REPLAY_BASE, **overrides})
         cells = []
         for name in PROFILES:
             worn = adjusted(land[name], used, release_states(starts, PROFILES[name]))

@@ -83,6 +83,20 @@ def test_before_the_wear_it_plays_the_best_of_its_prior_and_after_it_finds_the_n
     assert loss_before < 0.02 * 450.0
 
 
+def test_a_learned_offset_of_the_prior_finds_the_retune_through_the_worn_prior_at_a_flag_and_needs_that_flag():
+    """make adapt's setting (prior_offset_sd 0.6): at a flagged change the worn robot's sweep leads it to the
+    retune; with no flag, a drop of the gains in use passes for the prior's level being off (why the default is 0)."""
+    config, worn = RetuneConfig(prior_offset_sd=0.6), [(g, landscape(g, worn=True)) for g in RETUNE_GRID]
+    flagged, unflagged = (EpisodeRetuner(healthy_prior(), config, worn_prior=worn) for _ in range(2))
+    for retuner in (flagged, unflagged):
+        assert {g.kp_att for g in play(retuner, 50, worn_from=50)} == {30.0}  # the prior's best before the wear
+    flagged.changed_at(50)
+    after = [g.kp_att for g in play(flagged, 100, worn_from=0, seed=1)[-25:]]
+    assert np.mean([abs(k - 10.0) <= 5.0 for k in after]) >= 0.8
+    stuck = [g.kp_att for g in play(unflagged, 100, worn_from=0, seed=1)[-25:]]
+    assert np.mean(np.array(stuck) == 30.0) >= 0.8
+
+
 def test_an_old_observation_counts_less_than_a_new_one():
     retuner = EpisodeRetuner([(HAND_TUNED, 300.0)], RetuneConfig(memory=10.0), candidates=RETUNE_GRID[:3])
     for _ in range(40):  # time passes on other gains

@@ -119,8 +119,8 @@ def test_a_bad_profile_is_refused_by_name(capsys):
 
 
 def test_a_retuner_setting_is_read_from_the_command_line_and_a_bad_one_is_refused_by_name(capsys):
-    config = retuner_settings(["prior_offset_sd=0.6", "change_window=4", "length_scale=0.3,0.2,0.5"])
-    assert (config.prior_offset_sd, config.change_window, config.length_scale) == (0.6, 4, (0.3, 0.2, 0.5))
+    config = retuner_settings(["prior_offset_sd=0.3", "change_window=4", "length_scale=0.3,0.2,0.5"])
+    assert (config.prior_offset_sd, config.change_window, config.length_scale) == (0.3, 4, (0.3, 0.2, 0.5))
     assert config.beta == RetuneConfig().beta  # the rest as it was
     for bad, says in (("beta", "NAME=VALUE"), ("speed=1", "'speed'"), ("beta=high", "'high'"),
                       ("change_window=2.5", "'2.5'"), ("beta=-1", "beta must be >= 0")):

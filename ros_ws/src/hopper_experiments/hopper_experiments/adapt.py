@@ -94,7 +94,9 @@ class AdaptConfig:
     # of the healthy robot, two random candidates each, for the start baseline (0: none). 600: the best of fits on
     # 150, 300 and 600 starts (tools/start_effect.py), and 1,200 episodes are minutes of simulation
     baseline_starts: int = 600
-    retuner: RetuneConfig = field(default_factory=RetuneConfig)
+    # the prior's level learned (prior_offset_sd 0.6): by the replays with the worn prior (the share reached 0.84 ->
+    # 0.91 on the default wear), then these seeds (0.88 -> 0.95, no seed under 0.81); docs/learning.md
+    retuner: RetuneConfig = field(default_factory=lambda: RetuneConfig(prior_offset_sd=0.6))
     candidates: tuple[Gains, ...] = tuple(dict.fromkeys((HAND_TUNED, *RETUNE_GRID)))  # the hand-tuned are on it
     # the robot of a second sweep, observed at a flagged change (None: none). On by measurement (docs/learning.md:
     # the replays, and +6.9 [2.7, 12.2] after the default wear in make adapt); one sweep shared by the seeds, as the

@@ -22,7 +22,8 @@ T = TypeVar("T")
 def retune_config(values: dict[str, Any], base: RetuneConfig | None = None) -> RetuneConfig:
     """The retuner's settings from the node's parameters (the live ones over ``base``)."""
     return replace(base or RetuneConfig(), beta=values["retune_beta"], memory=values["retune_memory"],
-                   change_threshold=values["retune_change_threshold"], forget=values["retune_forget"])
+                   change_threshold=values["retune_change_threshold"], forget=values["retune_forget"],
+                   prior_offset_sd=values["retune_prior_offset_sd"])
 
 
 def resume(checkpoint: Path | None, load: Callable[[Path], T], log_error) -> T | None:

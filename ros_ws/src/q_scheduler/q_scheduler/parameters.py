@@ -67,6 +67,9 @@ PARAMS = [
               0.0, 1e3),
     ParamSpec("retune_forget", R.forget, "retune: how many times noisier what was observed before a flagged "
               "change counts", 1.0, 1e6),
+    ParamSpec("retune_prior_offset_sd", R.prior_offset_sd, "retune: prior sd of the prior sweep's level against the "
+              "robot's, in 100s of return (0 = the sweep's level as it is; make adapt runs 0.6, with a worn prior "
+              "file)", 0.0, 100.0),
     ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz); retune: the retuner's "
               "observations (.npz, written after every episode); resumed at start if it "
               "exists; empty = no checkpoints", read_only=True),
@@ -84,7 +87,8 @@ POLICY_PARAMS: dict[Policy, frozenset[str]] = {
     "random": frozenset({"policy", "seed"}),
     "learning": frozenset({"policy", *LIVE_LEARNING}),
     "schedule": frozenset({"policy", "schedule_file"}),
-    "retune": frozenset({"policy", "retune_beta", "retune_memory", "retune_change_threshold", "retune_forget"}),
+    "retune": frozenset({"policy", "retune_beta", "retune_memory", "retune_change_threshold", "retune_forget",
+                         "retune_prior_offset_sd"}),
 }
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""

@@ -75,3 +75,4 @@ q_scheduler:
     retune_memory: 50.0       # episodes after which an observation's noise variance has doubled
     retune_change_threshold: 5.0  # hop-signature shift (standard errors) that flags a change of the robot; 0 = never
     retune_forget: 2.0        # then what was observed before counts this many times noisier
+    retune_prior_offset_sd: 0.0  # prior sd of the prior sweep's level (100s of return); make adapt: 0.6

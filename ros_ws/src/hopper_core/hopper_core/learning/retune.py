@@ -66,9 +66,11 @@ class RetuneConfig:
     length_scale: float | tuple[float, float, float] = 0.3
     amplitude: float = 1.0  # prior sd of the return around the prior's mean, in units of ``scale``
     noise: float = 1.0  # sd of one episode's return about its gains' mean (a fall costs ~4), in units of ``scale``
-    # 0 and 0 by measurement: a learned common level makes a drop of the gains in use a drop of every candidate,
-    # so the retuner never leaves them after a wear (docs/learning.md); kept for other uses
+    # 0 by measurement: a learned common level makes a drop of the gains in use a drop of every candidate, so the
+    # retuner never leaves them after a wear (docs/learning.md); kept for other uses
     level_sd: float = 0.0  # prior sd of the return level of every candidate at once (learned from the episodes)
+    # 0 here, 0.6 in make adapt (AdaptConfig): it pays with a worn prior observed at a flagged change, and without a
+    # flag it lets a wear's drop of the gains in use pass for a drop of the prior's level (docs/learning.md)
     prior_offset_sd: float = 0.0  # of the prior sweep's level against the robot's (only its differences count)
     scale: float = 100.0  # return units per model unit
     # the detector on by measurement (docs/learning.md): default wear +14.1 -> +20.6 over the unchanged gains
