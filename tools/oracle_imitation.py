@@ -150,7 +150,7 @@ def fit(kind: str, data: list[dict[str, list]], grid: np.ndarray):
 
 
 def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_validation: int, n_heldout: int,
-          cache: Path, n_dagger: int = 0) -> dict:
+          cache: Path, n_dagger: int = 0, shrinks: tuple[float, ...] = SHRINKS) -> dict:
     start = time.perf_counter()
 
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
@@ -162,7 +162,7 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
 
     def validate(model: str) -> dict[str, float]:
         kind = model.split("+")[0]
-        policies = {s: ImitationPolicy(models[model], kind, best, grid, s) for s in SHRINKS}
+        policies = {s: ImitationPolicy(models[model], kind, best, grid, s) for s in shrinks}
         return {f"{model}@{s}": float((scores(scenario, "train", validation, p, 0)[0] - fixed_v).mean())
                 for s, p in policies.items()}
 
@@ -209,6 +209,9 @@ def main() -> int:
     parser.add_argument("--train", type=int, default=100, help="oracle episodes to imitate")
     parser.add_argument("--dagger", type=int, default=0, help="episodes of one DAgger round (0: none)")
     parser.add_argument("--validation", type=int, default=40)
+    parser.add_argument("--shrinks", default=",".join(map(str, SHRINKS)),
+                        help="the shrinks validated, comma-separated (above 1: past the learner's gains, away from "
+                             "the best fixed ones, clipped to the safe ranges)")
     parser.add_argument("--heldout", type=int, default=300)
     parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios/imitation.json"))
@@ -218,13 +221,19 @@ def main() -> int:
     if unknown:
         parser.error(f"unknown scenario {unknown[0]!r}; the headroom has {', '.join(headroom)}")
     learners = tuple(args.learners.split(","))
+    try:
+        shrinks = tuple(float(v) for v in args.shrinks.split(","))
+    except ValueError:
+        parser.error(f"--shrinks {args.shrinks!r}: expected numbers separated by commas")
+    if not all(v >= 0 for v in shrinks):
+        parser.error(f"--shrinks {args.shrinks!r}: a shrink must be >= 0")
     if bad := [k for k in learners if k not in LEARNERS]:
         parser.error(f"unknown learner {bad[0]!r}; choose from {', '.join(LEARNERS)}")
     previous = json.loads(args.out.read_text())["scenarios"] if args.out.is_file() else {}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for name in args.scenarios.split(","):  # written after each scenario: a stopped run keeps what it measured
         previous[name] = probe(name, headroom[name], learners, args.train, args.validation, args.heldout,
-                               args.cache, args.dagger)
+                               args.cache, args.dagger, shrinks)
         args.out.write_text(json.dumps({"scenarios": previous}, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
