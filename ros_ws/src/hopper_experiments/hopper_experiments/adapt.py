@@ -307,7 +307,7 @@ def online_runs(config: AdaptConfig, seed: int, baseline_data: dict[str, Any] | 
                              sweep_observations(worn_data, baseline) if worn_data is not None else [], baseline)
     w = config.episodes_before
     starts = wear_starts(seed, w + config.episodes_after)
-    before = returns_of(learner, starts[:w], w, HEALTHY)
+    before = returns_of(learner, starts[:w], 0, HEALTHY)
     out = {}
     for name in config.profiles:
         worn = copy.deepcopy(learner)
