@@ -16,6 +16,10 @@ Learners (``--learners``, the one of best validation score is the one held out):
   whether there was one), which senses a context the state at a liftoff does not (a payload, a slippery patch);
 * ``classify_history``: an extra-trees classifier over the candidates on the same features, playing the most
   probable one (no averaging between the oracle's modes);
+* ``regress_preview``: the regression with what lies ahead beside FQI's 7 features (``hopper_core.task.lookahead``:
+  the speed command's next change, as the planner that sets it knows, and the ground's height in front, as a robot
+  that perceives the terrain sees): the oracle sees both coming through its lookahead (the learner of ``hopper
+  learn --learner imitation`` since it was measured here);
 * with ``--dagger N``: one round of DAgger for the best of them (N more episodes played by it, unshrunk, each
   decision labelled with the oracle's choice there).
 
@@ -40,6 +44,7 @@ from hopper_core.control.policy import BoundRecord, FixedGainsPolicy, GainsPolic
 from hopper_core.learning.fqi import decision_features, unit_gains
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import Episode
+from hopper_core.task.lookahead import lookahead
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments import oracle
@@ -50,8 +55,8 @@ from hopper_experiments.reproduce import source_digest
 from hopper_experiments.stats import bootstrap_ci
 
 SHRINKS = (0.25, 0.5, 1.0)
-LEARNERS = ("regress", "regress_history", "classify_history")
-
+LEARNERS = ("regress", "regress_history", "classify_history", "regress_preview")
+DAGGER_FROM = TRAIN_FROM + 5_000  # apart from the oracle's own episodes
 _sim: HopperSim | None = None
 
 
@@ -72,7 +77,7 @@ def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[st
         _sim = HopperSim()
     ic, config = scenario.episode("train", index)
     run, controller, last = Episode(_sim, ic, config), RaibertController(config.controller), None
-    rows: dict[str, list] = {"state": [], "command": [], "history": [], "gains": []}
+    rows: dict[str, list] = {"ahead": [], "state": [], "command": [], "history": [], "gains": []}
     policy.begin_episode(index)
     tick = run.next_tick()
     while tick is not None:
@@ -82,10 +87,10 @@ def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[st
         if tick.decision is not None:
             d = tick.decision
             label = oracle.choose(_sim, oracle._State(run, controller, tick), candidates(best), 2, 8, best, 2)
-            for key, value in (("state", d.state.tolist()), ("command", list(d.command)),
+            for key, value in (("ahead", list(d.ahead)), ("state", d.state.tolist()), ("command", list(d.command)),
                                ("history", history(last).tolist()), ("gains", label.as_array().tolist())):
                 rows[key].append(value)
-            gains = policy.choose_at(d.state, d.bound, d.command)
+            gains = policy.choose_ahead(d.state, d.bound, d.command, d.ahead)
             controller.set_gains(gains)
             run.decide(gains)
         if tick.command is not None:
@@ -108,9 +113,23 @@ def dagger_data(scenario: Scenario, best: Gains, policy: GainsPolicy, tag: str, 
     return kept[:n]
 
 
-def features(state: np.ndarray, command: np.ndarray, past: np.ndarray, with_history: bool) -> np.ndarray:
+def ahead_of(scenario: Scenario, index: int, d: dict[str, list]) -> np.ndarray:
+    """What lay ahead of an episode's decisions: kept with them, or (oracle episodes kept before the lookahead, with
+    the decisions' times) computed again from the episode's command profile on flat ground."""
+    if "ahead" in d:
+        return np.array(d["ahead"])
+    config = scenario.episode("train", index)[1]
+    if config.terrain.blocks:
+        raise ValueError("the terrain ahead needs the decisions' positions: play the oracle's episodes again")
+    return np.array([lookahead(config.command, config.terrain, t, (0.0, 0.0), c)
+                     for t, c in zip(d["time"], d["command"], strict=True)])
+
+
+def features(kind: str, state: np.ndarray, command: np.ndarray, past: np.ndarray, ahead: np.ndarray) -> np.ndarray:
     base = decision_features(state, command)
-    return np.column_stack([base, np.atleast_2d(past)]) if with_history else base
+    if kind == "regress_preview":
+        return np.column_stack([base, np.atleast_2d(ahead)])
+    return np.column_stack([base, np.atleast_2d(past)]) if kind != "regress" else base
 
 
 class ImitationPolicy(GainsPolicy):
@@ -131,7 +150,10 @@ class ImitationPolicy(GainsPolicy):
         return self.choose_at(state, bound, (0.0, 0.0))
 
     def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        x = features(state, np.array(command), history(self.last), self.kind != "regress")
+        return self.choose_ahead(state, bound, command, (0.0,) * 7)
+
+    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float], ahead) -> Gains:
+        x = features(self.kind, state, np.array(command), history(self.last), np.array(ahead))
         if self.kind.startswith("classify"):
             target = self.grid[int(self.model.predict(x)[0])]
         else:
@@ -139,18 +161,19 @@ class ImitationPolicy(GainsPolicy):
         return Gains.from_array(np.clip(self.best + self.shrink * (target - self.best), self.low, self.high))
 
 
-def fit(kind: str, data: list[dict[str, list]], grid: np.ndarray):
-    x = np.vstack([features(np.array(d["state"]), np.array(d["command"]), np.array(d["history"]),
-                            kind != "regress") for d in data])
+def fit(kind: str, data: list[dict[str, list]], grid: np.ndarray, ahead: list[np.ndarray], leaf: int = 20):
+    """The learner of ``kind`` from training episodes' decisions (``ahead``: what lay ahead of each episode's)."""
+    x = np.vstack([features(kind, np.array(d["state"]), np.array(d["command"]), np.array(d["history"]), a)
+                   for d, a in zip(data, ahead, strict=True)])
     gains = np.vstack([np.array(d["gains"]) for d in data])
     if kind.startswith("classify"):
         labels = np.argmin(np.abs(gains[:, None, :] - grid[None]).sum(axis=2), axis=1)
-        return ExtraTreesClassifier(n_estimators=50, min_samples_leaf=20, random_state=0).fit(x, labels)
-    return ExtraTreesRegressor(n_estimators=50, min_samples_leaf=20, random_state=0).fit(x, unit_gains(gains))
+        return ExtraTreesClassifier(n_estimators=50, min_samples_leaf=leaf, random_state=0).fit(x, labels)
+    return ExtraTreesRegressor(n_estimators=50, min_samples_leaf=leaf, random_state=0).fit(x, unit_gains(gains))
 
 
 def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_validation: int, n_heldout: int,
-          cache: Path, n_dagger: int = 0, shrinks: tuple[float, ...] = SHRINKS) -> dict:
+          cache: Path, n_dagger: int = 0, shrinks: tuple[float, ...] = SHRINKS, leaf: int = 20) -> dict:
     start = time.perf_counter()
 
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
@@ -158,7 +181,8 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
     data = oracle_data(scenario, best, TRAIN_FROM, n_train, cache, 0)
     validation = range(VALIDATION_FROM, VALIDATION_FROM + n_validation)
     fixed_v, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), 0)
-    models = {kind: fit(kind, data, grid) for kind in learners}
+    trained_on = [ahead_of(scenario, TRAIN_FROM + i, d) for i, d in enumerate(data)]
+    models = {kind: fit(kind, data, grid, trained_on, leaf) for kind in learners}
 
     def validate(model: str) -> dict[str, float]:
         kind = model.split("+")[0]
@@ -176,7 +200,8 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
         tag = f"{kind}-{n_train}"
         extra = dagger_data(scenario, best, ImitationPolicy(models[kind], kind, best, grid, 1.0), tag, n_dagger,
                             cache)
-        models[f"{kind}+dagger"] = fit(kind, data + extra, grid)
+        models[f"{kind}+dagger"] = fit(kind, data + extra, grid, trained_on + [np.array(d["ahead"]) for d in extra],
+                                       leaf)
         by_choice |= validate(f"{kind}+dagger")
     model_name, shrink = chosen(by_choice)
     kind = model_name.split("+")[0]
@@ -188,7 +213,8 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
     out = {"atr": float(learned.mean()), "falls": falls, "atr_best_fixed": float(fixed.mean()),
            "falls_best_fixed": fixed_falls, "diff_vs_best_fixed": diff.mean, "diff_vs_best_fixed_ci_low": diff.low,
            "diff_vs_best_fixed_ci_high": diff.high, "captured_fraction": diff.mean / gap, "oracle_gap": gap,
-           "learner": model_name, "shrink": shrink, "dagger_episodes": n_dagger, "validation_diff": by_choice,
+           "learner": model_name, "shrink": shrink, "min_samples_leaf": leaf, "dagger_episodes": n_dagger,
+           "validation_diff": by_choice,
            "oracle_training_episodes": n_train,
            "oracle_training_score": float(np.mean([d["score"] for d in data])),
            "decisions": sum(len(d["gains"]) for d in data), "validation_episodes": n_validation,
@@ -213,6 +239,7 @@ def main() -> int:
                         help="the shrinks validated, comma-separated (above 1: past the learner's gains, away from "
                              "the best fixed ones, clipped to the safe ranges)")
     parser.add_argument("--heldout", type=int, default=300)
+    parser.add_argument("--leaf", type=int, default=20, help="the forests' min_samples_leaf")
     parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios/imitation.json"))
     args = parser.parse_args()
@@ -233,7 +260,7 @@ def main() -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for name in args.scenarios.split(","):  # written after each scenario: a stopped run keeps what it measured
         previous[name] = probe(name, headroom[name], learners, args.train, args.validation, args.heldout,
-                               args.cache, args.dagger, shrinks)
+                               args.cache, args.dagger, shrinks, args.leaf)
         args.out.write_text(json.dumps({"scenarios": previous}, indent=1, allow_nan=False) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -5,8 +5,15 @@ import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
 from hopper_core.learning.fqi import FlatForest, decision_features, load_schedule, unit_gains
-from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, save_imitation
+from hopper_core.learning.imitation import (
+    LOOKAHEAD_FEATURES,
+    ImitationSchedule,
+    fit_imitation,
+    imitation_features,
+    save_imitation,
+)
 from hopper_core.learning.qfunction import QFileError
+from hopper_core.task.lookahead import AHEAD_NAMES
 
 
 def decisions(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,3 +81,34 @@ def test_an_imitation_file_loads_as_the_same_schedule_and_a_bad_one_is_refused_b
     np.savez(tmp_path / "bad.npz", **{k: v for k, v in data.items() if k != "best"})
     with pytest.raises(QFileError, match="missing best"):
         load_schedule(tmp_path / "bad.npz")
+
+
+def test_a_schedule_learned_with_the_lookahead_plays_what_lies_ahead_and_its_file_says_so(tmp_path):
+    """A teacher that lowers kp_att before a step up: the same state gets other gains when a step is ahead, the file
+    keeps the lookahead, and a schedule without it refuses nothing but ignores what lies ahead."""
+    states, commands, gains = decisions(2000)
+    rng = np.random.default_rng(3)
+    ahead = np.zeros((2000, len(AHEAD_NAMES)))
+    ahead[:, -2] = rng.choice([0.0, 0.05], 2000)  # the ground 0.3 m ahead: flat, or a 5 cm step
+    gains[:, 1] = np.where(ahead[:, -2] > 0, 5.0, 40.0)
+    forest = fit_imitation(imitation_features(states, commands, ahead), gains, n_estimators=10, min_samples_leaf=5)
+    policy = ImitationSchedule(forest, HAND_TUNED, 1.0, lookahead=True)
+    step = np.zeros(len(AHEAD_NAMES))
+    step[-2] = 0.05
+    flat = policy.choose_ahead(states[0], 1, tuple(commands[0]), np.zeros(len(AHEAD_NAMES)))
+    before_step = policy.choose_ahead(states[0], 1, tuple(commands[0]), step)
+    assert before_step.kp_att < 10 < 35 < flat.kp_att
+    assert policy.choose_at(states[0], 1, tuple(commands[0])) == flat  # told nothing: nothing changes ahead
+    with pytest.raises(ValueError, match="lookahead values"):
+        policy.choose_ahead(states[0], 1, tuple(commands[0]), (0.0, 0.0))
+    again = load_schedule(save_imitation(policy, tmp_path / "lookahead.npz"))
+    assert isinstance(again, ImitationSchedule) and again.lookahead and again.feature_names == LOOKAHEAD_FEATURES
+    assert again.choose_ahead(states[0], 1, tuple(commands[0]), step) == before_step
+    data = dict(np.load(tmp_path / "lookahead.npz"))
+    np.savez(tmp_path / "bad.npz", **dict(data, feature_names=np.array(LOOKAHEAD_FEATURES[:-1])))
+    with pytest.raises(QFileError, match="made for features"):
+        load_schedule(tmp_path / "bad.npz")
+    present = ImitationSchedule(fit_imitation(decision_features(states, commands), gains, n_estimators=5), HAND_TUNED)
+    assert not present.lookahead
+    assert present.choose_ahead(states[0], 1, tuple(commands[0]), step) == \
+        present.choose_at(states[0], 1, tuple(commands[0]))

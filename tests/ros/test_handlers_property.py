@@ -26,6 +26,7 @@ from hopper_core.control.schedule import UNTAGGED
 from hopper_core.learning.qfunction import QFileError, RBFQFunction
 from hopper_core.robot.model import JOINT_NAMES
 from hopper_core.robot.types import JointCommand, Observation
+from hopper_core.task.lookahead import AHEAD_NAMES
 from hopper_ros import interfaces as hi
 
 PROPERTY = settings(derandomize=True, max_examples=150, deadline=None, database=None,
@@ -190,15 +191,15 @@ def test_bound_messages_parse_or_raise_a_value_error(msg):
 @PROPERTY
 @given(st.integers(0, 2**31), st.integers(0, 10**6), STAMPS, st.lists(FINITE, min_size=6, max_size=6), FINITE,
        st.integers(0, 10**6), *(st.floats(*GAIN_RANGES[g]) for g in GAIN_NAMES), st.booleans(), st.booleans(),
-       st.tuples(FINITE, FINITE))
+       st.tuples(FINITE, FINITE), st.tuples(*[FINITE] * len(AHEAD_NAMES)))
 def test_valid_bound_messages_round_trip_with_their_values(episode, bound, time_ns, state, reward, steps, k_foot,
-                                                           kp_att, kd_att, fallen, done, command):
+                                                           kp_att, kd_att, fallen, done, command, ahead):
     data = [episode, bound, time_ns, *state, reward, steps, k_foot, kp_att, kd_att, float(fallen), float(done),
-            *command]
+            *command, *ahead]
     msg = vector(hi.BOUND_FIELDS, data, 0)
     got = hi.BoundMessage.from_msg(msg)
-    assert (got.episode, got.bound, got.time_ns, got.reward, got.steps, got.fallen, got.done, got.command) \
-        == (episode, bound, time_ns, reward, steps, fallen, done, command)
+    assert (got.episode, got.bound, got.time_ns, got.reward, got.steps, got.fallen, got.done, got.command,
+            got.ahead) == (episode, bound, time_ns, reward, steps, fallen, done, command, ahead)
     assert got.state.tolist() == state and got.gains == Gains(k_foot, kp_att, kd_att)
     assert layout(got.to_msg()) == layout(msg)  # and the writer gives the same message back
 

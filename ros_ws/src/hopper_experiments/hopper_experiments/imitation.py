@@ -1,13 +1,13 @@
 """Imitation of the per-bound oracle on the scenarios (``hopper learn --learner imitation``; issue 13, target 1).
 
-Per scenario and training seed: the oracle of ``make headroom`` (the designed grid plus the best fixed gains, a
-look of 2 bounds, the best fixed gains for 2 more) plays ``oracle_episodes`` training-split episodes in
-simulation; :func:`~hopper_core.learning.imitation.fit_imitation` maps each decision's features to the gains it
-chose; the shrink toward the best fixed gains is chosen on ``validation_episodes`` further training episodes
-(paired with the best fixed gains there); the schedule and the best fixed gains then play the scenario's held-out
-episodes. The oracle's episodes are kept in the cache (they are most of the cost). Its training data cost
-simulation only: the oracle needs the simulator as a model, so a robot could not collect them itself (the budget
-counts them as episodes, as the retuner's prior sweep does).
+Per scenario and training seed: the oracle of ``make headroom`` (the designed grid plus the best fixed gains, a look
+of 2 bounds, the best fixed gains for 2 more) plays ``oracle_episodes`` training-split episodes in simulation;
+:func:`~hopper_core.learning.imitation.fit_imitation` maps each decision's features (with what lies ahead of it) to
+the gains it chose; the leaf size and the shrink toward the best fixed gains are chosen on ``validation_episodes``
+further training episodes (paired with the best fixed gains there); the schedule and the best fixed gains then play
+the scenario's held-out episodes. The oracle's episodes are kept in the cache (they are most of the cost). Its
+training data cost simulation only: the oracle needs the simulator as a model, so a robot could not collect them
+itself (the budget counts them as episodes, as the retuner's prior sweep does).
 """
 
 from __future__ import annotations
@@ -23,8 +23,7 @@ import numpy as np
 
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, FixedGainsPolicy
-from hopper_core.learning.fqi import decision_features
-from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, save_imitation
+from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, imitation_features, save_imitation
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
@@ -41,19 +40,23 @@ CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.robot.te
 
 @dataclass(frozen=True)
 class ImitationConfig:
+    """How the imitation is learned and measured. The lookahead, the leaves and the 100 oracle episodes were
+    chosen on seed 0's training episodes of ``speed`` (``tools/oracle_imitation.py``; docs/learning.md)."""
+
     scenarios: tuple[str, ...] = ("speed", "push", "terrain", "payload", "ground")
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
-    oracle_episodes: int = 50  # per seed: the oracle's training episodes imitated (about 800 decisions)
-    validation_episodes: int = 40  # per seed, training-split episodes that choose the shrink (in the budget)
-    shrinks: tuple[float, ...] = (0.25, 0.5, 1.0)
+    oracle_episodes: int = 100  # per seed: the oracle's training episodes imitated (about 1,600 decisions)
+    validation_episodes: int = 80  # per seed, training-split episodes that choose the leaves and shrink (budget)
+    shrinks: tuple[float, ...] = (0.5, 1.0)
+    leaves: tuple[int, ...] = (1, 20)  # min_samples_leaf candidates: the oracle's own choices, or smoothed over 20
+    lookahead: bool = True  # the forest reads what lies ahead (hopper_core.task.lookahead) besides the state
     n_heldout: int = 300
     n_estimators: int = 50
-    min_samples_leaf: int = 20
 
     @classmethod
     def quick(cls) -> ImitationConfig:
         return cls(scenarios=("speed",), seeds=(0,), oracle_episodes=2, validation_episodes=2, shrinks=(0.5, 1.0),
-                   n_heldout=4, n_estimators=5)
+                   leaves=(1,), n_heldout=4, n_estimators=5)
 
     @property
     def budget(self) -> int:
@@ -74,8 +77,8 @@ def last_bound(record: BoundRecord | None) -> list[float]:
 
 
 def oracle_decisions(job: tuple[Scenario, Gains, int]) -> dict[str, Any]:
-    """One training episode played by the oracle: each decision's state, command and last bound, the gains it
-    chose, the score (JSON-able: it is cached)."""
+    """One training episode played by the oracle: each decision's time (s), what lay ahead, state, command and
+    last bound, the gains it chose, the score (JSON-able: it is cached)."""
     from hopper_core.robot.sim import HopperSim
     from hopper_experiments.oracle import oracle_episode
 
@@ -88,7 +91,8 @@ def oracle_decisions(job: tuple[Scenario, Gains, int]) -> dict[str, Any]:
     grid = tuple(dict.fromkeys((*DESIGNED_GRID, best)))
     result, _ = oracle_episode(_sim, ic, config, grid, look.horizon, look.refine, base=best, tail=look.tail)
     bounds = result.bounds
-    return {"state": [b.state.tolist() for b in bounds], "command": [list(b.command) for b in bounds],
+    return {"time": [b.start_time for b in bounds], "ahead": [list(b.ahead) for b in bounds],
+            "state": [b.state.tolist() for b in bounds], "command": [list(b.command) for b in bounds],
             "history": [last_bound(b) for b in [None, *bounds[:-1]]],
             "gains": [b.gains.as_array().tolist() for b in bounds], "score": result.score}
 
@@ -122,18 +126,21 @@ def learn_one(scenario: Scenario, best: Gains, seed: int, config: ImitationConfi
               workers: int) -> tuple[ImitationSchedule, dict[str, Any]]:
     """The imitation learned from one seed's oracle episodes, its shrink chosen on its validation episodes."""
     data = oracle_data(scenario, best, TRAIN_FROM + PER_SEED * seed, config.oracle_episodes, cache, workers)
-    features = np.vstack([decision_features(np.array(d["state"]), np.array(d["command"])) for d in data])
-    forest = fit_imitation(features, np.vstack([np.array(d["gains"]) for d in data]), config.n_estimators,
-                           config.min_samples_leaf, seed)
+    features = np.vstack([imitation_features(np.array(d["state"]), np.array(d["command"]),
+                                             np.array(d["ahead"]) if config.lookahead else None) for d in data])
+    chosen = np.vstack([np.array(d["gains"]) for d in data])
+    forests = {leaf: fit_imitation(features, chosen, config.n_estimators, leaf, seed) for leaf in config.leaves}
     first = VALIDATION_FROM + PER_SEED * seed
     validation = range(first, first + config.validation_episodes)
     fixed, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), workers)
-    gains_at = {s: float((scores(scenario, "train", validation, ImitationSchedule(forest, best, s), workers)[0]
-                          - fixed).mean()) for s in config.shrinks}
-    shrink = max(config.shrinks, key=lambda s: (gains_at[s], -s))  # ties: nearer the best fixed gains
-    return ImitationSchedule(forest, best, shrink), {
-        "shrink": shrink, "validation_diff": gains_at, "decisions": len(features),
-        "oracle_training_score": float(np.mean([d["score"] for d in data]))}
+    gains_at = {(leaf, s): float((scores(scenario, "train", validation,
+                                         ImitationSchedule(forest, best, s, config.lookahead), workers)[0]
+                                  - fixed).mean()) for leaf, forest in forests.items() for s in config.shrinks}
+    leaf, shrink = max(gains_at, key=lambda c: (gains_at[c], c[0], -c[1]))  # ties: smoother, nearer best fixed
+    return ImitationSchedule(forests[leaf], best, shrink, config.lookahead), {
+        "min_samples_leaf": leaf, "shrink": shrink,
+        "validation_diff": {f"leaf {c[0]}, shrink {c[1]:g}": v for c, v in gains_at.items()},
+        "decisions": len(features), "oracle_training_score": float(np.mean([d["score"] for d in data]))}
 
 
 def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, workers: int, cache: Path | None,
@@ -159,6 +166,7 @@ def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, worker
     return {"atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
             "falls_best_fixed": int(fixed_falls), **against_headroom(learned_arr, fixed, scenario, headroom),
             "training_episodes": config.budget, "oracle_episodes": config.oracle_episodes,
+            "lookahead": config.lookahead,
             "n_seeds": len(config.seeds),
             "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
             "per_seed_falls": falls, "per_seed_choice": chosen, "wall_s": round(time.perf_counter() - start, 1)}

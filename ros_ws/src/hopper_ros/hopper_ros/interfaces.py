@@ -33,6 +33,7 @@ from hopper_core.control.schedule import UNTAGGED
 from hopper_core.robot.model import JOINT_NAMES
 from hopper_core.robot.types import JointCommand, Observation, ns_to_seconds
 from hopper_core.task.episode import Decision, Episode
+from hopper_core.task.lookahead import AHEAD_NAMES
 
 # --- names ---
 SIM_NODE = "hopper_sim"
@@ -113,7 +114,7 @@ def qos_serving(offered: Sequence[QoSProfile], depth: int = 100) -> QoSProfile:
 BOUND_FIELDS = (
     "episode", "bound", "time_ns",
     "xdot", "ydot", "theta_body", "phi_body", "theta_hip", "phi_hip",
-    "reward", "steps", "k_foot", "kp_att", "kd_att", "fallen", "done", "cmd_vx", "cmd_vy",
+    "reward", "steps", "k_foot", "kp_att", "kd_att", "fallen", "done", "cmd_vx", "cmd_vy", *AHEAD_NAMES,
 )
 """/hopper/bound, one message at each decision and at the end of each episode.
 
@@ -122,7 +123,11 @@ values are the decision state. ``reward`` (sum of step rewards), ``steps`` (rewa
 ``fallen`` describe the bound that just ended (bound - 1; zeros and the gains in force for bound 0).
 ``done`` = 1 marks the end of the episode: no bound starts, the state is the final one. ``cmd_vx``, ``cmd_vy``
 are the operating point: the speed command in force at the decision (m/s along odom x and y), which a schedule
-may key on; the report's 6-D state stays as it was.
+may key on; the report's 6-D state stays as it was. The last seven (``command_change_x_0.5s`` ..
+``ground_ahead_0.6m``, :data:`hopper_core.task.lookahead.AHEAD_NAMES`) say what lies ahead of the decision: the
+command's change over the next 0.5 and 1 s (m/s) and the ground's height 0.15, 0.3 and 0.6 m ahead along the
+command's heading minus the height under the body (m), as a planner and a terrain map would tell them; zeros at
+the end of an episode.
 """
 
 
@@ -339,6 +344,7 @@ class BoundMessage:
     fallen: bool
     done: bool
     command: tuple[float, float] = (0.0, 0.0)  # the operating point at the decision (see BOUND_FIELDS)
+    ahead: tuple[float, ...] = (0.0,) * len(AHEAD_NAMES)  # what lies ahead of the decision (see BOUND_FIELDS)
 
     @classmethod
     def at_decision(cls, episode: int, decision: Decision, closed: BoundRecord | None, in_force: Gains
@@ -346,7 +352,8 @@ class BoundMessage:
         """The message of a decision: the bound starting now and what the bound before it (if any) earned."""
         return cls(episode=episode, bound=decision.bound, time_ns=decision.time_ns, state=decision.state,
                    reward=closed.reward if closed else 0.0, steps=closed.steps if closed else 0,
-                   gains=closed.gains if closed else in_force, fallen=False, done=False, command=decision.command)
+                   gains=closed.gains if closed else in_force, fallen=False, done=False, command=decision.command,
+                   ahead=decision.ahead or (0.0,) * len(AHEAD_NAMES))
 
     @classmethod
     def at_end(cls, episode: int, run: Episode) -> BoundMessage:
@@ -358,7 +365,7 @@ class BoundMessage:
 
     def to_msg(self) -> Float64MultiArray:
         values = [self.episode, self.bound, self.time_ns, *self.state, self.reward, self.steps,
-                  *self.gains.as_array(), float(self.fallen), float(self.done), *self.command]
+                  *self.gains.as_array(), float(self.fallen), float(self.done), *self.command, *self.ahead]
         return labelled_vector(BOUND_FIELDS, values)
 
     @classmethod
@@ -366,7 +373,7 @@ class BoundMessage:
         _, v = read_labelled_vector(msg, BOUND_FIELDS, stamped=False)
         return cls(episode=int(v[0]), bound=int(v[1]), time_ns=int(v[2]), state=v[3:9].copy(), reward=float(v[9]),
                    steps=int(v[10]), gains=Gains.from_array(v[11:14]), fallen=bool(v[14]), done=bool(v[15]),
-                   command=(float(v[16]), float(v[17])))
+                   command=(float(v[16]), float(v[17])), ahead=tuple(float(x) for x in v[18:]))
 
 
 # --- learning statistics ---

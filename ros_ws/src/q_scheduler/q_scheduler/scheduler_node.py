@@ -153,7 +153,7 @@ class SchedulerNode(Node):
             return
         if bound.done:
             return
-        gains = self.policy.choose_at(bound.state, bound.bound, bound.command)
+        gains = self.policy.choose_ahead(bound.state, bound.bound, bound.command, bound.ahead)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
         if isinstance(self.policy, GreedyFQIPolicy | EpisodeRetuner) and self.policy.last_values is not None:
             self.q_values_pub.publish(hi.q_values_to_msg(self.policy.candidate_array, self.policy.last_values,

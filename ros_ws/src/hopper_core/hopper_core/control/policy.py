@@ -12,6 +12,7 @@ at every liftoff: the gains then hold for the whole flight (foot placement) and 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,7 @@ class BoundRecord:
     fallen: bool  # the robot fell during this bound
     complete: bool  # the bound ended at a liftoff (not at a fall or the end of the episode)
     command: tuple[float, float] = (0.0, 0.0)  # the operating point at the decision: the speed command, m/s
+    ahead: tuple[float, ...] = ()  # what lay ahead at the decision (hopper_core.task.lookahead.AHEAD_NAMES)
 
 
 class GainsPolicy:
@@ -66,6 +68,12 @@ class GainsPolicy:
         policies see only the 6-D state (this calls :meth:`choose`); a schedule over the operating point
         overrides this."""
         return self.choose(state, bound)
+
+    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
+                     ahead: Sequence[float]) -> Gains:
+        """The gains for a decision told what lies ahead of it (``hopper_core.task.lookahead``: the command's next
+        change, the ground in front). Only a schedule learned with it overrides this; the rest ignore it."""
+        return self.choose_at(state, bound, command)
 
     def end_bound(self, record: BoundRecord) -> None:
         """Called when a bound ends (at the next decision, a fall, or the end of the episode)."""

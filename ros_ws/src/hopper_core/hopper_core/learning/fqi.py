@@ -269,15 +269,17 @@ def checked_forest(path: Path, data: dict[str, np.ndarray], inputs: int, outputs
     return FlatForest.from_arrays({k: data[k] for k in FOREST_KEYS})
 
 
-def checked_header(path: Path, data: dict[str, np.ndarray], needed: set[str]) -> None:
-    """QFileError unless the file has ``needed``, this code's format version and its feature names."""
+def checked_header(path: Path, data: dict[str, np.ndarray], needed: set[str],
+                   names: tuple[tuple[str, ...], ...] = (FEATURE_NAMES,)) -> None:
+    """QFileError unless the file has ``needed``, this code's format version and one of its feature ``names``."""
     missing = {"version", *FOREST_KEYS, "feature_names", *needed} - set(data)
     if missing:
         raise QFileError(f"{path}: not a schedule file (missing {', '.join(sorted(missing))})")
     if data["version"].shape != () or int(data["version"]) != SCHEDULE_VERSION:
         raise QFileError(f"{path}: schedule format {data['version']!r}, this code reads {SCHEDULE_VERSION}")
-    if tuple(data["feature_names"].tolist()) != FEATURE_NAMES:
-        raise QFileError(f"{path}: made for features {data['feature_names'].tolist()}, this code has {FEATURE_NAMES}")
+    if tuple(data["feature_names"].tolist()) not in names:
+        raise QFileError(f"{path}: made for features {data['feature_names'].tolist()}, this code has "
+                         f"{' or '.join(map(str, names))}")
 
 
 def load_schedule(path: Path) -> GainsPolicy:

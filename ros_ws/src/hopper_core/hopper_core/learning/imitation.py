@@ -8,10 +8,14 @@ over the safe ranges; the schedule plays the forest's gains ``shrink`` of the wa
 the forest's own; smaller: safer where the forest is unsure). The forest averages the oracle's choices among
 similar states, so it plays gains between the oracle's modes: measured to pay (docs/learning.md); a classifier
 that plays the most probable candidate instead was tried and won less.
+
+With ``lookahead`` the forest also reads what lies ahead of the decision (``hopper_core.task.lookahead``: the speed
+command's next change, the ground in front), which the oracle sees coming and the present state does not.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -28,14 +32,26 @@ from hopper_core.learning.fqi import (
     unit_gains,
 )
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
+from hopper_core.task.lookahead import AHEAD_NAMES
+
+LOOKAHEAD_FEATURES = (*FEATURE_NAMES, *AHEAD_NAMES)
+"""The inputs of a schedule learned with what lies ahead: FQI's 7 features, then the lookahead's 7."""
+
+
+def imitation_features(states: np.ndarray, commands: np.ndarray, ahead: np.ndarray | None = None) -> np.ndarray:
+    """The forest's inputs for decisions: FQI's 7 features, then (with ``ahead``, (n, 7)) what lies ahead."""
+    features = decision_features(states, commands)
+    return features if ahead is None else np.column_stack([features, np.atleast_2d(ahead)])
 
 
 def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 50, min_samples_leaf: int = 20,
                   seed: int = 0) -> FlatForest:
-    """The forest from decisions' features (n, 7) to the gains chosen there (n, 3), in unit gains.
+    """The forest from decisions' features (n, 7, or 14 with the lookahead) to the gains chosen there (n, 3), in
+    unit gains.
 
     ``min_samples_leaf`` 20: a leaf averages about one oracle episode's worth of decisions (16 bounds), which
-    smooths the oracle's ties; ``n_estimators`` 50 keeps a decision near 0.1 ms."""
+    smooths the oracle's ties; smaller leaves follow its choices closer where there are more of them (see
+    ``ImitationConfig``). ``n_estimators`` 50 keeps a decision near 0.1 ms."""
     from sklearn.ensemble import ExtraTreesRegressor
 
     if len(features) != len(gains) or len(features) == 0:
@@ -45,16 +61,22 @@ def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 5
 
 
 class ImitationSchedule(GainsPolicy):
-    """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains."""
+    """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains; with
+    ``lookahead`` the forest reads what lies ahead too (told nothing, it assumes nothing changes: no command
+    change, flat ground)."""
 
-    def __init__(self, forest: FlatForest, best: Gains, shrink: float = 1.0) -> None:
+    def __init__(self, forest: FlatForest, best: Gains, shrink: float = 1.0, lookahead: bool = False) -> None:
         if not 0.0 <= shrink <= 1.0:
             raise ValueError(f"ImitationSchedule: shrink must be in [0, 1], got {shrink!r}")
-        self.forest, self.best, self.shrink = forest, best, shrink
+        self.forest, self.best, self.shrink, self.lookahead = forest, best, shrink, lookahead
         self.low, self.high = gain_bounds()
 
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return LOOKAHEAD_FEATURES if self.lookahead else FEATURE_NAMES
+
     def gains_for(self, features: np.ndarray) -> np.ndarray:
-        """The schedule's gains (n, 3) for decisions' features (n, 7)."""
+        """The schedule's gains (n, 3) for decisions' features (n, len(feature_names))."""
         imitated = self.low + self.forest.predict(np.atleast_2d(features)) * (self.high - self.low)
         gains = self.best.as_array() + self.shrink * (imitated - self.best.as_array())
         return np.clip(gains, self.low, self.high)
@@ -63,10 +85,19 @@ class ImitationSchedule(GainsPolicy):
         return self.choose_at(state, bound, (0.0, 0.0))
 
     def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        return Gains.from_array(self.gains_for(decision_features(state, np.array(command)))[0])
+        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
+
+    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
+                     ahead: Sequence[float]) -> Gains:
+        if self.lookahead and len(ahead) != len(AHEAD_NAMES):
+            raise ValueError(f"ImitationSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
+        features = imitation_features(state, np.array(command), np.array(ahead) if self.lookahead else None)
+        return Gains.from_array(self.gains_for(features)[0])
 
     def __repr__(self) -> str:
-        return f"ImitationSchedule({len(self.forest.roots)} trees, best fixed {self.best}, shrink {self.shrink:g})"
+        ahead = ", looking ahead" if self.lookahead else ""
+        return (f"ImitationSchedule({len(self.forest.roots)} trees, best fixed {self.best}, shrink {self.shrink:g}"
+                f"{ahead})")
 
 
 def save_imitation(policy: ImitationSchedule, path: Path, provenance: str = "") -> Path:
@@ -77,18 +108,20 @@ def save_imitation(policy: ImitationSchedule, path: Path, provenance: str = "") 
         raise QFileError(f"{path}: refusing to save a schedule with non-finite {', '.join(bad)}")
     return write_npz_atomically(Path(path), {
         "version": np.array(SCHEDULE_VERSION), "kind": np.array("imitation"), **forest,
-        "best": policy.best.as_array(), "shrink": np.array(policy.shrink), "feature_names": np.array(FEATURE_NAMES),
+        "best": policy.best.as_array(), "shrink": np.array(policy.shrink),
+        "feature_names": np.array(policy.feature_names),
         "provenance": np.array(provenance)})
 
 
 def imitation_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ImitationSchedule:
     """The schedule of a file of :func:`save_imitation` (QFileError naming what is wrong with it)."""
-    checked_header(path, data, {"best", "shrink"})
+    checked_header(path, data, {"best", "shrink"}, names=(FEATURE_NAMES, LOOKAHEAD_FEATURES))
+    lookahead = tuple(data["feature_names"].tolist()) == LOOKAHEAD_FEATURES
     best, shrink = data["best"], data["shrink"]
     low, high = gain_bounds()
     if best.shape != (3,) or shrink.shape != () or not np.all(np.isfinite(best)) or not np.isfinite(shrink):
         raise QFileError(f"{path}: inconsistent or non-finite best gains {best!r} / shrink {shrink!r}")
     if np.any(best < low) or np.any(best > high) or not 0.0 <= float(shrink) <= 1.0:
         raise QFileError(f"{path}: best gains outside the safe ranges or shrink outside [0, 1]")
-    forest = checked_forest(path, data, len(FEATURE_NAMES), outputs=3)
-    return ImitationSchedule(forest, Gains.from_array(best.astype(float)), float(shrink))
+    forest = checked_forest(path, data, len(LOOKAHEAD_FEATURES if lookahead else FEATURE_NAMES), outputs=3)
+    return ImitationSchedule(forest, Gains.from_array(best.astype(float)), float(shrink), lookahead)

@@ -29,6 +29,7 @@ from hopper_core.robot.pushes import PayloadChange, Push, PushQueue
 from hopper_core.robot.simulator import Simulator
 from hopper_core.robot.terrain import FLAT, Terrain
 from hopper_core.robot.types import JointCommand, Observation
+from hopper_core.task.lookahead import lookahead
 from hopper_core.task.reward import EPISODE_STEPS, REWARD_LAMBDA, REWARD_PERIOD, TrackingReward, step_reward
 
 
@@ -134,12 +135,12 @@ class BoundTracker:
         self._open: dict | None = None
 
     def start(self, obs: Observation, state: np.ndarray, gains: Gains, step: int,
-              command: tuple[float, float] = (0.0, 0.0)) -> None:
-        """Open a bound at a decision (``command``: the operating point then)."""
+              command: tuple[float, float] = (0.0, 0.0), ahead: tuple[float, ...] = ()) -> None:
+        """Open a bound at a decision (``command``: the operating point then; ``ahead``: what lay ahead)."""
         self._open = {
             "episode_step": step, "index": len(self.records), "start_time": obs.time, "state": state,
             "gains": gains, "reward": 0.0, "steps": 0, "apex_height": -np.inf, "apex_vx": 0.0, "apex_vy": 0.0,
-            "apex_roll": 0.0, "apex_pitch": 0.0, "command": command,
+            "apex_roll": 0.0, "apex_pitch": 0.0, "command": command, "ahead": ahead,
         }
 
     def update(self, obs: Observation) -> set[str]:
@@ -178,6 +179,7 @@ class Decision:
     state: np.ndarray  # 6-D scheduler state, from the measured observation
     time_ns: int  # simulated time of the decision
     command: tuple[float, float] = (0.0, 0.0)  # the operating point: the speed command in force, m/s (odom x, y)
+    ahead: tuple[float, ...] = ()  # what lies ahead (hopper_core.task.lookahead.AHEAD_NAMES)
 
 
 @dataclass(frozen=True)
@@ -229,15 +231,22 @@ class Episode:
             self.command = self.config.command.at(true_obs.time)
         if not self._released:
             self._released = True
-            self._pending = Decision(0, scheduler_state(measured), sim.time_ns, self.operating_point)
+            self._pending = Decision(0, scheduler_state(measured), sim.time_ns, self.operating_point,
+                                     self._ahead(measured))
             self._true = true_obs
             return Tick(sim.time_ns, measured, self._pending, None, self.command)
         if LIFTOFF in tracker.update(true_obs):
             closed = tracker.close(true_obs.time, fallen=False, complete=True)
             self._pending = Decision(len(tracker.records), scheduler_state(measured), sim.time_ns,
-                                     self.operating_point)
+                                     self.operating_point, self._ahead(measured))
             self._true = true_obs
         return Tick(sim.time_ns, measured, self._pending, closed, self.command)
+
+    def _ahead(self, measured: Observation) -> tuple[float, ...]:
+        """What lies ahead of a decision, from the command profile and the terrain (as a planner and a terrain
+        map would tell it) and the measured position."""
+        return lookahead(self.config.command, self.config.terrain, measured.time, measured.position[:2],
+                         self.operating_point)
 
     @property
     def operating_point(self) -> tuple[float, float]:
@@ -251,7 +260,8 @@ class Episode:
         """Open the bound of the pending decision with these gains."""
         if self._pending is None or self._true is None:
             raise RuntimeError("no decision is pending")
-        self.tracker.start(self._true, self._pending.state, gains, self.step, self._pending.command)
+        pending = self._pending
+        self.tracker.start(self._true, pending.state, gains, self.step, pending.command, pending.ahead)
         if self._pending.bound == 0:
             self.tracker.update(self._true)  # the release is bound 0's first sample (and its apex)
         self._pending = None
@@ -351,7 +361,8 @@ def run_episode(
             if tick.closed is not None:
                 policy.end_bound(tick.closed)
             if tick.decision is not None:
-                gains = policy.choose_at(tick.decision.state, tick.decision.bound, tick.decision.command)
+                d = tick.decision
+                gains = policy.choose_ahead(d.state, d.bound, d.command, d.ahead)
                 controller.set_gains(gains)
                 run.decide(gains)
             if tick.command is not None:

@@ -1,0 +1,49 @@
+"""What lies ahead of a decision: the speed command's next change and the ground's height in front of the robot.
+
+Why: the per-bound oracle wins in ``speed`` and ``terrain`` partly by seeing these coming through its lookahead
+(docs/learning.md). A robot can know both without a simulator: the planner that sets the speed command knows its
+next set points, and a robot that perceives the terrain (a depth camera or a map) knows the height in front of it.
+A schedule that is told them can imitate the oracle where a schedule of the present state cannot (measured in
+``speed``: 0.40 of the oracle's gap with them against 0.32 without, one training set of 100 oracle episodes).
+
+The values (:data:`AHEAD_NAMES`), at a decision at ``time`` s with the body at ``position`` (odom x, y) under the
+speed command ``command`` in force:
+
+* the command's change from ``command`` to what it will be :data:`COMMAND_AHEAD_S` later (x and y, m/s; 0 without a
+  profile: the command does not change);
+* the ground's height :data:`GROUND_AHEAD_M` ahead along the command's heading (+x when it is 0), minus the height
+  under the body (m; 0 on flat ground).
+
+Nothing here imports PyBullet or ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from hopper_core.control.command import SpeedProfile
+from hopper_core.robot.terrain import Terrain
+
+COMMAND_AHEAD_S = (0.5, 1.0)
+"""s: one and two bounds ahead (a bound lasts about 0.5 s), within the oracle's look of about 2 s."""
+GROUND_AHEAD_M = (0.15, 0.3, 0.6)
+"""m: about half a hop, one hop and two at 0.6 m/s."""
+AHEAD_NAMES = (*(f"command_change_{axis}_{t:g}s" for t in COMMAND_AHEAD_S for axis in "xy"),
+               *(f"ground_ahead_{d:g}m" for d in GROUND_AHEAD_M))
+
+
+def lookahead(profile: SpeedProfile | None, terrain: Terrain, time: float, position: Sequence[float],
+              command: Sequence[float]) -> tuple[float, ...]:
+    """The :data:`AHEAD_NAMES` values of one decision."""
+    vx, vy = float(command[0]), float(command[1])
+    changes = []
+    for ahead in COMMAND_AHEAD_S:
+        later = profile.at(time + ahead) if profile is not None else (vx, vy)
+        changes += [later[0] - vx, later[1] - vy]
+    speed = math.hypot(vx, vy)
+    ux, uy = (vx / speed, vy / speed) if speed > 1e-6 else (1.0, 0.0)
+    x, y = float(position[0]), float(position[1])
+    here = terrain.height(x, y)
+    heights = [terrain.height(x + d * ux, y + d * uy) - here for d in GROUND_AHEAD_M]
+    return tuple(float(v) for v in (*changes, *heights))
