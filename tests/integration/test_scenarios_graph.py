@@ -13,9 +13,10 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64MultiArray
 
 import hopper_bringup
-from hopper_core.control.gains import Gains
-from hopper_core.control.policy import RandomGainsPolicy
+from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
+from hopper_core.control.policy import GainsPolicy, RandomGainsPolicy
 from hopper_core.learning.fqi import load_schedule
+from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, imitation_features, save_imitation
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import DEMO, SCENARIOS, Scenario
 from hopper_ros import interfaces as hi
@@ -72,6 +73,9 @@ def test_a_scenario_s_episode_through_the_lockstep_graph_is_the_in_process_one(t
     decisions = [b for b in bounds if not b.done]
     assert [b.command for b in decisions] == [config.command.at(b.time_ns * 1e-9) for b in decisions]
     assert len({b.command for b in decisions}) > 2
+    # and what lies ahead of it: the command's next change and the block in front, as in-process
+    assert [b.ahead for b in decisions] == [r.ahead for r in reference.bounds][:len(decisions)]
+    assert any(any(a[:4]) for a in (b.ahead for b in decisions)) and any(any(b.ahead[4:]) for b in decisions)
 
 
 def test_a_person_drives_the_hopper_on_cmd_vel_in_realtime_and_a_bad_command_is_refused():
@@ -133,6 +137,53 @@ def test_the_shipped_schedule_chooses_the_gains_on_the_graph_as_in_process_and_s
 
 
 SHIPPED_IMITATION = SHIPPED_SCHEDULE.parent / "terrain-imitation.npz"
+
+
+class TellingNothingAhead(GainsPolicy):
+    """A schedule asked without what lies ahead (``choose_ahead`` falls back to ``choose_at``)."""
+
+    def __init__(self, schedule: GainsPolicy) -> None:
+        self.schedule = schedule
+
+    def choose(self, state, bound):
+        return self.schedule.choose(state, bound)
+
+    def choose_at(self, state, bound, command):
+        return self.schedule.choose_at(state, bound, command)
+
+
+def test_a_schedule_that_looks_ahead_reads_it_on_the_graph_as_in_process(tmp_path):
+    """A lookahead imitation whose gains follow what lies ahead (made here, so the test fails if /hopper/bound
+    does not carry it to the scheduler): the graph plays the in-process gains on an episode with command changes
+    and a block."""
+    rng = np.random.default_rng(0)
+    n = 600
+    states, commands = rng.normal(scale=0.3, size=(n, 6)), rng.uniform(0.3, 1.0, size=(n, 2))
+    ahead = np.column_stack([rng.normal(scale=0.3, size=(n, 4)), rng.choice([0.0, 0.03], size=(n, 3))])
+    low, high = gain_bounds()
+    unit = np.column_stack([0.5 + 0.4 * np.tanh(ahead[:, 1]), 0.2 + 10 * ahead[:, 5], 0.5 + 0.4 * np.tanh(ahead[:, 0])])
+    forest = fit_imitation(imitation_features(states, commands, ahead), low + np.clip(unit, 0, 1) * (high - low),
+                           n_estimators=5, min_samples_leaf=5)
+    schedule = save_imitation(ImitationSchedule(forest, HAND_TUNED, 1.0, lookahead=True), tmp_path / "ahead.npz")
+    path = tmp_path / "everything.yaml"
+    path.write_text(yaml.safe_dump(EVERYTHING.to_dict()))
+    index = 2
+    overrides = {"hopper_sim": {"episodes": 1, "scenario": str(path), "first_condition": index,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "schedule", "schedule_file": str(schedule)}}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (_graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    ic, config = EVERYTHING.episode("heldout", index)
+    reference = run_episode(ic, load_schedule(schedule), config, record=False, episode=0)
+    blind = run_episode(ic, TellingNothingAhead(load_schedule(schedule)), config, record=False, episode=0)
+    played = [b.gains for b in bounds if b.bound > 0 or b.done]
+    assert played == [r.gains for r in reference.bounds]
+    assert played != [r.gains for r in blind.bounds]  # told nothing ahead, it would have played other gains
 
 
 def test_the_shipped_imitation_schedule_moves_the_gains_on_the_graph_as_in_process():
