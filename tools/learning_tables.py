@@ -32,27 +32,38 @@ def learning_table() -> str:
     return "\n".join(rows) + f"\n\nWall time {learning['wall_s'] / 60:.1f} min."
 
 
+def oracle_gap_all(name: str) -> float | None:
+    """The oracle's gap on all 300 held-out episodes (``tools/oracle_gap_all.py``), where it was measured."""
+    path = ROOT / f"results/scenarios/oracle_gap_{name}.json"
+    return json.loads(path.read_text())["diff_oracle_vs_best_fixed"] if path.is_file() else None
+
+
 def imitation_table() -> str:
     learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
     headroom = json.loads((ROOT / "results/scenarios/headroom.json").read_text())["scenarios"]
-    rows = ["| scenario | best fixed (falls of 300) | imitation (falls per seed) "
-            "| imitation minus best fixed, paired | oracle's gap | captured (on the oracle's 60) "
-            "| per seed | shrinks chosen | budget, episodes (oracle's) | wall time, min |",
-            "|---|---:|---:|---:|---:|---:|---|---|---:|---:|"]
+    rows = ["| scenario | looks ahead | best fixed (falls of 300) | imitation (falls per seed) "
+            "| imitation minus best fixed, paired | oracle's gap (its 60) | captured (on the oracle's 60) "
+            "| oracle's gap on all 300 | captured, like for like | per seed | leaves, shrink chosen "
+            "| budget, episodes (oracle's) | wall time, min |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|---:|---:|"]
     for name, r in learning["scenarios"].items():
         if "imitation" not in r["learners"]:
             continue
         f = r["learners"]["imitation"]
-        shrinks = ", ".join(f"{c['shrink']:g}" for c in f["per_seed_choice"])
+        chosen = ", ".join(f"{c.get('min_samples_leaf', 20)}/{c['shrink']:g}" for c in f["per_seed_choice"])
         per_seed = ", ".join(f"{d:+.1f}" for d in f["per_seed_diff"])
-        gap = headroom[name]["diff_oracle_per_bound_vs_best_fixed"]
-        rows.append(f"| {name} | {f['atr_best_fixed']:.1f} ({f['falls_best_fixed']}) "
+        gap, whole = headroom[name]["diff_oracle_per_bound_vs_best_fixed"], oracle_gap_all(name)
+        whole_text = "n/a" if whole is None else f"{whole:.1f}"
+        like_for_like = None if whole is None else f["diff_vs_best_fixed"] / whole
+        rows.append(f"| {name} | {'yes' if f.get('lookahead') else 'no'} "
+                    f"| {f['atr_best_fixed']:.1f} ({f['falls_best_fixed']}) "
                     f"| {f['atr']:.1f} ({f['falls']:.1f}) "
                     f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
                     f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {gap:.1f} "
                     f"| {number(f['captured_fraction'])} ({number(f['captured_fraction_on_oracle_subset'])}) "
+                    f"| {whole_text} | {number(like_for_like)} "
                     f"| {per_seed} "
-                    f"| {shrinks} | {f['training_episodes']} ({f['oracle_episodes']}) | {f['wall_s'] / 60:.1f} |")
+                    f"| {chosen} | {f['training_episodes']} ({f['oracle_episodes']}) | {f['wall_s'] / 60:.1f} |")
     return "\n".join(rows)
 
 
