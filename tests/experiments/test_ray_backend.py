@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -37,6 +38,13 @@ def ray_head():
     machine's own address for its processes, see docs/distributed.md)."""
     port = free_port()
     temp = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's socket paths must fit 107 bytes
+    # Ray (2.59 on) starts a head with token authentication, and refuses to without a token: a machine that never
+    # ran Ray has none in ~/.ray. The head and every client of these tests share one of their own.
+    token = temp / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    auth = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN_PATH": str(token)}
+    before = {k: os.environ.get(k) for k in auth}
+    os.environ.update(auth)
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     start = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
                               f"--dashboard-agent-listen-port={free_port()}",  # (a client server needs ray[client])
@@ -50,6 +58,11 @@ def ray_head():
     finally:
         _stop_group(start.pid)
         shutil.rmtree(temp, ignore_errors=True)
+        for key, value in before.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 def _stop_group(pgid: int) -> None:
