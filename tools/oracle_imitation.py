@@ -103,7 +103,7 @@ def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[st
 def dagger_data(scenario: Scenario, best: Gains, policy: GainsPolicy, tag: str, n: int, cache: Path
                 ) -> list[dict[str, list]]:
     """``n`` further training episodes played by ``policy`` (fitted on the first ``tag``), labelled by the oracle."""
-    first = TRAIN_FROM + 5_000  # apart from the oracle's own episodes
+    first = DAGGER_FROM
     key = json.dumps([scenario.to_dict(), best.as_array().tolist(), first, source_digest(CODE), tag], sort_keys=True)
     path = cache / f"dagger-{scenario.name}-{hashlib.sha256(key.encode()).hexdigest()[:12]}.json"
     kept = json.loads(path.read_text()) if path.is_file() else []

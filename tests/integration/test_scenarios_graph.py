@@ -139,6 +139,22 @@ def test_the_shipped_schedule_chooses_the_gains_on_the_graph_as_in_process_and_s
 SHIPPED_IMITATION = SHIPPED_SCHEDULE.parent / "terrain-imitation.npz"
 
 
+def scheduled_bounds(scenario: str, index: int, schedule: Path) -> list[hi.BoundMessage]:
+    """The /hopper/bound messages of held-out episode ``index`` of ``scenario`` (a name or a YAML file) on the
+    lockstep graph, with ``policy:=schedule`` playing ``schedule``."""
+    overrides = {"hopper_sim": {"episodes": 1, "scenario": scenario, "first_condition": index,
+                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "schedule", "schedule_file": str(schedule)}}
+    bounds: list[hi.BoundMessage] = []
+    with running_graph(overrides) as (_graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    return bounds
+
+
 class TellingNothingAhead(GainsPolicy):
     """A schedule asked without what lies ahead (``choose_ahead`` falls back to ``choose_at``)."""
 
@@ -168,16 +184,7 @@ def test_a_schedule_that_looks_ahead_reads_it_on_the_graph_as_in_process(tmp_pat
     path = tmp_path / "everything.yaml"
     path.write_text(yaml.safe_dump(EVERYTHING.to_dict()))
     index = 2
-    overrides = {"hopper_sim": {"episodes": 1, "scenario": str(path), "first_condition": index,
-                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
-                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
-                 "q_scheduler": {"policy": "schedule", "schedule_file": str(schedule)}}
-    bounds: list[hi.BoundMessage] = []
-    with running_graph(overrides) as (_graph, observer, _):
-        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
-                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
-        observer.start_sim()
-        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    bounds = scheduled_bounds(str(path), index, schedule)
     ic, config = EVERYTHING.episode("heldout", index)
     reference = run_episode(ic, load_schedule(schedule), config, record=False, episode=0)
     blind = run_episode(ic, TellingNothingAhead(load_schedule(schedule)), config, record=False, episode=0)
@@ -190,16 +197,7 @@ def test_the_shipped_imitation_schedule_moves_the_gains_on_the_graph_as_in_proce
     """The oracle's imitation (``hopper learn --learner imitation``) through ``policy:=schedule``: a gain vector per
     bound that changes with the state, the same as in-process, on a terrain episode."""
     index = 3
-    overrides = {"hopper_sim": {"episodes": 1, "scenario": "terrain", "first_condition": index,
-                                "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
-                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
-                 "q_scheduler": {"policy": "schedule", "schedule_file": str(SHIPPED_IMITATION)}}
-    bounds: list[hi.BoundMessage] = []
-    with running_graph(overrides) as (_graph, observer, _):
-        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
-                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
-        observer.start_sim()
-        observer.wait_for(lambda: any(b.done for b in bounds), 180, "the episode to finish")
+    bounds = scheduled_bounds("terrain", index, SHIPPED_IMITATION)
     ic, config = SCENARIOS["terrain"].episode("heldout", index)
     reference = run_episode(ic, load_schedule(SHIPPED_IMITATION), config, record=False, episode=0)
     played = [b.gains for b in bounds if b.bound > 0 or b.done]
