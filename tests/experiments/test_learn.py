@@ -67,10 +67,25 @@ def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
     from hopper_experiments.learn import main
 
     for argv, message in [(["--scenarios", "speed,moon"], "unknown scenario 'moon'"),
-                          (["--learner", "oracle"], "invalid choice: 'oracle'")]:
+                          (["--learner", "oracle"], "invalid choice: 'oracle'"),
+                          (["--seeds", "0"], "--seeds must be >= 1"),
+                          (["--learner", "imitation", "--oracle-episodes", "0"], "--oracle-episodes must be >= 1"),
+                          (["--oracle-episodes", "200"], "--oracle-episodes is an option of --learner imitation")]:
         with pytest.raises(SystemExit) as stop:
             main(argv)
         assert stop.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_the_command_line_sets_the_imitation_s_oracle_episodes_seeds_and_scenarios():
+    from hopper_experiments.imitation import ImitationConfig
+    from hopper_experiments.learn import config_of, parser_of
+
+    parser = parser_of()
+    config = config_of(parser, parser.parse_args(["--learner", "imitation", "--scenarios", "terrain", "--seeds", "3",
+                                                  "--oracle-episodes", "200"]))
+    assert isinstance(config, ImitationConfig) and config.oracle_episodes == 200 and config.budget == 200 + 80
+    assert config.scenarios == ("terrain",) and config.seeds == (0, 1, 2)
+    assert config_of(parser, parser.parse_args(["--learner", "imitation"])) == ImitationConfig()
 
 
 def test_figures_that_do_not_exist_are_none_not_nan():

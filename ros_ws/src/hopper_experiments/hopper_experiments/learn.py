@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,9 +25,12 @@ from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, save_schedule, transitions
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
-from hopper_experiments.experiment_cli import add_backend_options, on_backend
+from hopper_experiments.experiment_cli import add_backend_options, at_least_one, on_backend
 from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
 from hopper_experiments.stats import bootstrap_ci
+
+if TYPE_CHECKING:
+    from hopper_experiments.imitation import ImitationConfig
 
 
 @dataclass(frozen=True)
@@ -175,9 +178,28 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
     return summary
 
 
-def main(argv: list[str] | None = None) -> int:
+def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> LearnConfig | ImitationConfig:
+    """The learner's default or ``--quick`` config with the command line's scenarios, seeds and oracle episodes;
+    a bad value exits with a usage error (code 2) naming it."""
     from hopper_experiments.imitation import ImitationConfig
 
+    kind = ImitationConfig if args.learner == "imitation" else LearnConfig
+    config = kind.quick() if args.quick else kind()
+    if args.scenarios:
+        unknown = [n for n in args.scenarios.split(",") if n not in SCENARIOS]
+        if unknown:
+            parser.error(f"unknown scenario {unknown[0]!r}; choose from {', '.join(SCENARIOS)}")
+        config = replace(config, scenarios=tuple(args.scenarios.split(",")))
+    if at_least_one(parser, "--seeds", args.seeds) is not None:
+        config = replace(config, seeds=tuple(range(args.seeds)))
+    if args.oracle_episodes is not None:
+        if args.learner != "imitation":
+            parser.error("--oracle-episodes is an option of --learner imitation")
+        config = replace(config, oracle_episodes=at_least_one(parser, "--oracle-episodes", args.oracle_episodes))
+    return config
+
+
+def parser_of() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hopper learn", description=__doc__.splitlines()[0])
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
@@ -185,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="tree_fqi (from exploration episodes) or imitation (of the per-bound oracle)")
     parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
+    parser.add_argument("--oracle-episodes", type=int, metavar="N",
+                        help="imitation: the oracle's training episodes per seed (default 100; the cache keeps them)")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"),
@@ -193,16 +217,13 @@ def main(argv: list[str] | None = None) -> int:
     add_backend_options(parser)
     parser.add_argument("--save-schedules", type=Path, metavar="DIR",
                         help="write each scenario's schedule of the first seed to DIR (policy:=schedule)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = parser_of()
     args = parser.parse_args(argv)
-    kind = ImitationConfig if args.learner == "imitation" else LearnConfig
-    config = kind.quick() if args.quick else kind()
-    if args.scenarios:
-        unknown = [n for n in args.scenarios.split(",") if n not in SCENARIOS]
-        if unknown:
-            parser.error(f"unknown scenario {unknown[0]!r}; choose from {', '.join(SCENARIOS)}")
-        config = replace(config, scenarios=tuple(args.scenarios.split(",")))
-    if args.seeds:
-        config = replace(config, seeds=tuple(range(args.seeds)))
+    config = config_of(parser, args)
     with on_backend(parser, args):
         run(config, args.headroom, args.out, args.workers, args.save_schedules, None if args.no_cache else args.cache)
     return 0
