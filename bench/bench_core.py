@@ -202,7 +202,7 @@ def main() -> int:
           f"p99 {decision_p99:.3f} ms  target p99 <= 1 ms  {verdict[decision_p99 <= 1.0]}")
     print(f"  tree-FQI schedule decision, {schedule_candidates} candidates: median {schedule_median:.3f} ms, "
           f"p99 {schedule_p99:.3f} ms  target p99 <= 1 ms  {verdict[schedule_p99 <= 1.0]}")
-    print(f"  imitation schedule decision (terrain): median {imitation_median:.3f} ms, "
+    print(f"  imitation schedule decision (terrain, looking ahead): median {imitation_median:.3f} ms, "
           f"p99 {imitation_p99:.3f} ms  target p99 <= 1 ms  {verdict[imitation_p99 <= 1.0]}")
     print(f"  imitation schedule decision (speed, looking ahead, leaves of 1): median {ahead_median:.3f} ms, "
           f"p99 {ahead_p99:.3f} ms  target p99 <= 1 ms  {verdict[ahead_p99 <= 1.0]}")
