@@ -33,7 +33,8 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -41,6 +42,9 @@ from hopper_bringup.config import NODES, ConfigError, default_config_path, known
 from hopper_bringup.launcher import Launcher, find_executable, graph_environment, keep_dds_on_this_host
 
 if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.subscription import Subscription
+
     from hopper_bringup.live_plot import LivePlot
 
 
@@ -287,7 +291,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                 finished.set()
 
         subscription = client.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, on_bound, hi.BOUND_QOS)
-        recorder = Recorder(bag, unpause=True, also_wait=lambda: subscription.get_publisher_count() > 0,
+        recorder = Recorder(bag, unpause=True, also_wait=sends_to(client.node, subscription, hi.SIM_NODE),
                             metadata={"config": str(config), "mode": "lockstep", "episodes": str(args.episodes)},
                             log=lambda line: None)
         recorder.start()
@@ -332,6 +336,28 @@ def _write_run_folder(bag: Path, header: str, lines: list[str], total: float, su
     names = ["graph.mcap", "summary.md", *(p.name for p in pictures)]
     names += ["online_q.npz"] if (bag.parent / "online_q.npz").is_file() else []  # a bare --learn's checkpoint
     print(f"run folder: {bag.parent} ({', '.join(names)})")
+
+
+def sends_to(node: Node, subscription: Subscription, publisher_node: str) -> Callable[[], bool]:
+    """A test, polled until true, that ``publisher_node``'s publisher sends to ``subscription`` (of ``node``).
+
+    The subscription seeing the publisher is not enough: the publisher sends only to the readers it has matched
+    itself, a discovery round trip later, and the first bounds of the demo's table were lost that way (under
+    load). So, as the recorder does for its own readers, a ``list_parameters`` call from a client made after the
+    subscription must be answered by that node: it learnt of the client after the subscription (one ordered
+    discovery stream per participant), so by then its publisher has matched the subscription."""
+    from rcl_interfaces.srv import ListParameters
+
+    from hopper_bringup.graph_tools import RetriedCall
+
+    call = RetriedCall(node, ListParameters, f"/{publisher_node}/list_parameters",
+                       lambda: ListParameters.Request(depth=1))
+
+    def matched() -> bool:
+        call.step(time.monotonic())
+        return subscription.get_publisher_count() > 0 and call.answered()
+
+    return matched
 
 
 def _spin_until(client: object, finished: threading.Event) -> None:
