@@ -589,8 +589,41 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+STOP_ASKED = threading.Event()
+"""Set by Ctrl-C or SIGTERM during a graph verb. Python drops a KeyboardInterrupt raised inside a weakref
+callback (``Exception ignored in: ... _get_module_lock``, seen in a test run), so the verb can go on and end
+with an error; the stop the user asked for is then honoured from this flag."""
+
+
 def _stop_quietly(_sig: int, _frame: object) -> None:
+    STOP_ASKED.set()
     raise KeyboardInterrupt
+
+
+def _stop_again(unraisable: object) -> None:
+    """``sys.unraisablehook`` of a graph verb: a stop that Python dropped is asked again (the handler runs once
+    more, outside the callback that swallowed it), quietly; anything else is reported as Python would."""
+    import _thread
+
+    if isinstance(getattr(unraisable, "exc_value", None), KeyboardInterrupt) and STOP_ASKED.is_set():
+        _thread.interrupt_main(signal.SIGINT)
+        return
+    sys.__unraisablehook__(unraisable)  # type: ignore[arg-type]
+
+
+def _run_verb(args: argparse.Namespace) -> int:
+    try:
+        return args.func(args)
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"hopper: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 0
+    except RuntimeError as exc:  # GraphError (exit_code 1), BadInputError (2) and friends: one line, no traceback
+        if STOP_ASKED.is_set():
+            return 0
+        print(f"hopper: {exc}", file=sys.stderr)
+        return getattr(exc, "exit_code", 1)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -605,20 +638,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"hopper: {exc}", file=sys.stderr)
             return 1
     args = parser().parse_args(argv)
-    if args.func in GRAPH_VERBS:  # SIGTERM as Ctrl-C: the verb unwinds (its node destroyed) and exits 0
+    if args.func in GRAPH_VERBS:  # SIGTERM and Ctrl-C: the verb unwinds (its node destroyed) and exits 0, also
+        # where Ctrl-C was inherited ignored (a job started in the background of a script)
+        STOP_ASKED.clear()
         signal.signal(signal.SIGTERM, _stop_quietly)
-        # and Ctrl-C itself, even where it was inherited ignored (a job started in the background of a script)
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        return args.func(args)
-    except (ConfigError, FileNotFoundError) as exc:
-        print(f"hopper: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 0
-    except RuntimeError as exc:  # GraphError (exit_code 1), BadInputError (2) and friends: one line, no traceback
-        print(f"hopper: {exc}", file=sys.stderr)
-        return getattr(exc, "exit_code", 1)
+        signal.signal(signal.SIGINT, _stop_quietly)
+        sys.unraisablehook = _stop_again
+    code = _run_verb(args)
+    return 0 if STOP_ASKED.is_set() else code
 
 
 if __name__ == "__main__":
