@@ -645,7 +645,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGINT, _stop_quietly)
         sys.unraisablehook = _stop_again
     code = _run_verb(args)
-    return 0 if STOP_ASKED.is_set() else code
+    if STOP_ASKED.is_set():  # stopped: a stop asked again by _stop_again and not yet taken must not land now
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        return 0
+    return code
 
 
 if __name__ == "__main__":
