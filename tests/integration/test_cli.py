@@ -38,6 +38,7 @@ from .graph_harness import (
 pytestmark = pytest.mark.integration
 
 LONG = 60.0  # every wait has a deadline, generous: the two cores may be busy with other tests
+AT_ONCE = 6  # `hopper` processes started together by one test
 
 
 def gains_yaml(gains: Gains) -> str:
@@ -152,10 +153,14 @@ NO_GRAPH_CASES = [  # (arguments, exit code, text of the one line on stderr)
 
 
 def test_bad_input_and_missing_things_are_one_line_and_a_non_zero_exit_without_a_graph():
+    runs: list[Hopper] = []
     with empty_domain() as env:
-        runs = [Hopper(env, *args) for args, _code, _text in NO_GRAPH_CASES]  # all at once: most of them wait
-        for run in runs:
-            run.wait()
+        for first in range(0, len(NO_GRAPH_CASES), AT_ONCE):  # a few at a time: most of them wait, but ~30
+            # interpreters starting together on two busy cores could keep one from its deadline
+            batch = [Hopper(env, *args) for args, _code, _text in NO_GRAPH_CASES[first:first + AT_ONCE]]
+            for run in batch:
+                run.wait()
+            runs += batch
     for run, (_args, code, text) in zip(runs, NO_GRAPH_CASES, strict=True):
         assert_one_line(run, code, text)
     by_args = {run.args: run for run in runs}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import signal
@@ -234,7 +235,12 @@ def test_hopper_launch_stopped_exits_cleanly_and_leaves_no_process_or_shared_mem
             assert f"[{node}" in output  # output is prefixed with the node's name
         wait_for(lambda: not processes_with(str(config)), 10, "every node process to be gone")
         # every participant (three nodes, the observer) released its shared memory: nothing for `fastdds shm clean`
-        assert [p for p in segments if p.exists()] == []
+        # (a port segment goes with the last participant that maps it, which may end a moment after the nodes; a
+        # leak stays for good)
+        left = lambda: [p for p in segments if p.exists()]  # noqa: E731
+        with contextlib.suppress(AssertionError):
+            wait_for(lambda: not left(), 10, "the nodes' shared memory to be released")
+        assert left() == []
 
 
 @pytest.mark.parametrize("package, executable", [("hopper_sim", "hopper_sim_node"),

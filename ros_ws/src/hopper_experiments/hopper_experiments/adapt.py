@@ -58,7 +58,7 @@ from hopper_core.robot.sim import HopperSim
 from hopper_core.robot.wear import DEFAULT_WEAR, WearProfile
 from hopper_core.task.episode import EpisodeConfig, run_episode
 from hopper_core.task.parallel import parallel_map
-from hopper_experiments.experiment_cli import add_backend_options, on_backend
+from hopper_experiments.experiment_cli import add_backend_options, known_names, on_backend
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 from hopper_experiments.stats import bootstrap_ci, bootstrap_ratio_ci
 from hopper_experiments.wear import wear_starts
@@ -547,10 +547,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     config = AdaptConfig.quick() if args.quick else AdaptConfig()
     if args.profiles:
-        unknown = [p for p in args.profiles.split(",") if p not in PROFILES]
-        if unknown:
-            parser.error(f"unknown profile {unknown[0]!r}; the profiles are {', '.join(PROFILES)}")
-        config = replace(config, profiles=tuple(args.profiles.split(",")))
+        config = replace(config, profiles=known_names(parser, args.profiles, PROFILES, "profile"))
     if args.no_worn_prior:
         config = replace(config, worn_prior=None)
     if args.no_baseline:

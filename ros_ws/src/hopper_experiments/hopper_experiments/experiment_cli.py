@@ -7,7 +7,7 @@ and worker processes; one place keeps those options spelled, checked and reporte
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -75,6 +75,16 @@ def at_least_one(parser: argparse.ArgumentParser, option: str, value: int | None
     if value is not None and value < 1:
         parser.error(f"{option} must be >= 1")
     return value
+
+
+def known_names(parser: argparse.ArgumentParser, text: str, known: Iterable[str], what: str) -> tuple[str, ...]:
+    """The comma-separated names of ``text``; the first one not ``known`` exits with a usage error (code 2) naming
+    it and the ``what`` there are."""
+    names, known = tuple(text.split(",")), tuple(known)
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        parser.error(f"unknown {what} {unknown[0]!r}; choose from {', '.join(known)}")
+    return names
 
 
 def experiment_config(parser: argparse.ArgumentParser, args: argparse.Namespace, config_cls: type[C]) -> C:

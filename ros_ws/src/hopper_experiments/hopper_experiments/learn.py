@@ -25,7 +25,7 @@ from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
 from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, save_schedule, transitions
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
-from hopper_experiments.experiment_cli import add_backend_options, at_least_one, on_backend
+from hopper_experiments.experiment_cli import add_backend_options, at_least_one, known_names, on_backend
 from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
 from hopper_experiments.stats import bootstrap_ci
 
@@ -186,10 +186,7 @@ def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Lear
     kind = ImitationConfig if args.learner == "imitation" else LearnConfig
     config = kind.quick() if args.quick else kind()
     if args.scenarios:
-        unknown = [n for n in args.scenarios.split(",") if n not in SCENARIOS]
-        if unknown:
-            parser.error(f"unknown scenario {unknown[0]!r}; choose from {', '.join(SCENARIOS)}")
-        config = replace(config, scenarios=tuple(args.scenarios.split(",")))
+        config = replace(config, scenarios=known_names(parser, args.scenarios, SCENARIOS, "scenario"))
     if at_least_one(parser, "--seeds", args.seeds) is not None:
         config = replace(config, seeds=tuple(range(args.seeds)))
     if args.oracle_episodes is not None:
