@@ -26,7 +26,6 @@ from hopper_core.control.policy import GainsPolicy
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.headroom import HeadroomConfig, Runner
-from hopper_experiments.learn import episodes
 from hopper_experiments.stats import bootstrap_ci
 
 NUDGES = (0.005, 0.01, 0.02)
@@ -67,10 +66,10 @@ def oracle_replays(scenario: Scenario, choices: list[list[Gains]], best: Gains, 
                    workers: int) -> tuple[np.ndarray, list[int]]:
     """Scores (variants x episodes) and falls of the oracle's choices played again, nudged as each variant."""
     scores, falls = [], []
+    drawn = [scenario.episode("heldout", i) for i in range(len(choices))]
     for nudge in variants.values():
-        jobs = episodes(scenario, "heldout", range(len(choices)), Replay([]))
-        jobs = [(i, ic, Replay([scaled(g, best, nudge) for g in choices[i]]), config) for i, ic, _, config in jobs]
-        results = run_jobs(jobs, workers=workers)
+        results = run_jobs([(i, ic, Replay([scaled(g, best, nudge) for g in choices[i]]), config)
+                            for i, (ic, config) in enumerate(drawn)], workers=workers)
         scores.append([r.score for r in results])
         falls.append(sum(r.fallen for r in results))
     return np.array(scores), falls

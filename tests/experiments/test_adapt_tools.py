@@ -1,20 +1,12 @@
 """tools/adapt_compare.py and tools/start_effect.py on numbers made so that their answers are known."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from hopper_core.learning.baseline import StartBaseline
 from hopper_experiments.adapt import AdaptConfig
 
-
-def tool(name: str):
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[2] / "tools" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from .tools_loader import tool
 
 
 def test_the_paired_comparison_is_the_mean_difference_per_window():

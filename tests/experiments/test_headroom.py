@@ -1,16 +1,12 @@
 """tools/schedule_headroom.py's summary of a (gains x starts) table, on a table small enough to check by hand."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 
-_spec = importlib.util.spec_from_file_location(
-    "schedule_headroom", Path(__file__).resolve().parents[2] / "tools" / "schedule_headroom.py")
-headroom_tool = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(headroom_tool)
+from .tools_loader import tool
+
+headroom_tool = tool("schedule_headroom")
 
 
 def test_headroom_separates_better_fixed_gains_from_choosing_by_start():

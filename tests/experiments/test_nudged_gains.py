@@ -1,28 +1,19 @@
 """tools/nudged_gains.py: the nudged gain vectors and the replay of a recorded schedule, checked by hand."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from hopper_core.control.gains import Gains
 
+from .tools_loader import tool
 
-def tool():
-    path = Path(__file__).resolve().parents[2] / "tools" / "nudged_gains.py"
-    spec = importlib.util.spec_from_file_location("nudged_gains", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
+nudged_tool = tool("nudged_gains")
 
 BEST = Gains(0.04, 10.0, 0.05)
 
 
 def test_each_nudge_moves_one_gain_by_its_fraction_and_the_best_gains_come_first():
-    module = tool()
-    variants = module.nudged(BEST, (0.01, 0.02))
+    variants = nudged_tool.nudged(BEST, (0.01, 0.02))
     assert next(iter(variants)) == "best" and variants["best"] == BEST
     assert len(variants) == 1 + 2 * 3 * 2
     assert variants["kp_att+1.0%"] == Gains(0.04, 10.1, 0.05)
@@ -33,11 +24,10 @@ def test_each_nudge_moves_one_gain_by_its_fraction_and_the_best_gains_come_first
 
 
 def test_a_recorded_schedule_is_played_again_bound_by_bound_and_nudged_as_the_best_gains_are():
-    module = tool()
-    played = module.Replay([Gains(0.1, 20.0, 0.5), Gains(0.2, 30.0, 0.6)])
+    played = nudged_tool.Replay([Gains(0.1, 20.0, 0.5), Gains(0.2, 30.0, 0.6)])
     state = np.zeros(6)
     assert [played.choose(state, b) for b in range(3)] == [Gains(0.1, 20.0, 0.5), Gains(0.2, 30.0, 0.6),
                                                           Gains(0.2, 30.0, 0.6)]  # past the record: the last
-    nudge = module.nudged(BEST)["kd_att+2.0%"]
-    assert module.scaled(Gains(0.1, 20.0, 0.5), BEST, nudge).as_array() == pytest.approx([0.1, 20.0, 0.51])
-    assert module.scaled(BEST, BEST, BEST) == BEST
+    nudge = nudged_tool.nudged(BEST)["kd_att+2.0%"]
+    assert nudged_tool.scaled(Gains(0.1, 20.0, 0.5), BEST, nudge).as_array() == pytest.approx([0.1, 20.0, 0.51])
+    assert nudged_tool.scaled(BEST, BEST, BEST) == BEST

@@ -1,18 +1,14 @@
 """tools/retune_replay.py: the retuner replayed on a landscape small enough to know its answer."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.retune import RetuneConfig
 
-_spec = importlib.util.spec_from_file_location(
-    "retune_replay", Path(__file__).resolve().parents[2] / "tools" / "retune_replay.py")
-replay_tool = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(replay_tool)
+from .tools_loader import tool
+
+replay_tool = tool("retune_replay")
 
 CANDIDATES = (HAND_TUNED, Gains(0.08, 15.0, 0.7), Gains(0.14, 45.0, 0.7))
 
