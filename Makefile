@@ -51,8 +51,8 @@ headroom: $(STAMP)
 learn: $(STAMP)
 	$(VENV)/bin/hopper learn --out results/scenarios
 
-# The per-bound oracle imitated, 5 training seeds (issue 13's target 1): its entries of learning.json, the terrain
-# schedule shipped for policy:=schedule. The oracle's episodes are kept in results/cache/learn (most of the cost).
+# The per-bound oracle imitated, 5 training seeds, one leaf and shrink chosen on their validation episodes together
+# (issue 13's target 1): its entries of learning.json, the terrain schedule shipped for policy:=schedule. The oracle's episodes are kept in results/cache/learn (most of the cost).
 # From an empty cache 41 min for terrain, about 45 min for speed here (5 x 100 oracle episodes, then validation
 # and the held-out runs); IMITATE_SCENARIOS=speed,push,terrain,payload,ground for all.
 IMITATE_SCENARIOS ?= terrain

@@ -51,6 +51,9 @@ def test_a_quick_imitation_run_adds_its_learner_keeps_the_other_and_reuses_the_o
     assert r["per_seed_choice"][0]["decisions"] > 2  # one per bound of the oracle's episodes
     schedule = load_schedule(tmp_path / "schedules" / "speed-imitation.npz")
     assert isinstance(schedule, ImitationSchedule) and schedule.shrink == r["per_seed_choice"][0]["shrink"]
+    assert (r["min_samples_leaf"], r["shrink"]) == (1, schedule.shrink)  # the one choice, on all seeds' validation
+    assert r["pooled_validation_diff"] == r["per_seed_choice"][0]["validation_diff"]  # one seed: its own
+    assert r["pooled_validation_episodes"] == 2
     kept = list(cache.glob("imitation-speed-*.json"))
     assert len(kept) == 1 and len(json.loads(kept[0].read_text())) == 2
     # the next run takes the oracle's episodes from the cache: told there that the oracle chose the best fixed
@@ -69,6 +72,7 @@ def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
     for argv, message in [(["--scenarios", "speed,moon"], "unknown scenario 'moon'"),
                           (["--learner", "oracle"], "invalid choice: 'oracle'"),
                           (["--seeds", "0"], "--seeds must be >= 1"),
+                          (["--first-seed", "-1"], "--first-seed must be 0 or more, not -1"),
                           (["--learner", "imitation", "--oracle-episodes", "0"], "--oracle-episodes must be >= 1"),
                           (["--oracle-episodes", "200"], "--oracle-episodes is an option of --learner imitation")]:
         with pytest.raises(SystemExit) as stop:
@@ -85,6 +89,9 @@ def test_the_command_line_sets_the_imitation_s_oracle_episodes_seeds_and_scenari
                                                   "--oracle-episodes", "200"]))
     assert isinstance(config, ImitationConfig) and config.oracle_episodes == 200 and config.budget == 200 + 80
     assert config.scenarios == ("terrain",) and config.seeds == (0, 1, 2)
+    replication = parser.parse_args(["--learner", "imitation", "--first-seed", "5"])
+    assert config_of(parser, replication).seeds == (5, 6, 7, 8, 9)  # fresh training episodes, as many seeds
+    assert config_of(parser, parser.parse_args(["--first-seed", "5", "--seeds", "2"])).seeds == (5, 6)
     assert config_of(parser, parser.parse_args(["--learner", "imitation"])) == ImitationConfig()
 
 

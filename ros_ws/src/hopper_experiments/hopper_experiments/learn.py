@@ -187,8 +187,12 @@ def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Lear
     config = kind.quick() if args.quick else kind()
     if args.scenarios:
         config = replace(config, scenarios=known_names(parser, args.scenarios, SCENARIOS, "scenario"))
-    if at_least_one(parser, "--seeds", args.seeds) is not None:
-        config = replace(config, seeds=tuple(range(args.seeds)))
+    if args.first_seed < 0:
+        parser.error(f"--first-seed must be 0 or more, not {args.first_seed}")
+    n_seeds = at_least_one(parser, "--seeds", args.seeds)
+    if n_seeds is not None or args.first_seed:
+        n_seeds = len(config.seeds) if n_seeds is None else n_seeds
+        config = replace(config, seeds=tuple(range(args.first_seed, args.first_seed + n_seeds)))
     if args.oracle_episodes is not None:
         if args.learner != "imitation":
             parser.error("--oracle-episodes is an option of --learner imitation")
@@ -204,6 +208,8 @@ def parser_of() -> argparse.ArgumentParser:
                         help="tree_fqi (from exploration episodes) or imitation (of the per-bound oracle)")
     parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
+    parser.add_argument("--first-seed", type=int, default=0, metavar="K",
+                        help="the training seeds are K .. K + seeds - 1 (a replication on fresh training episodes)")
     parser.add_argument("--oracle-episodes", type=int, metavar="N",
                         help="imitation: the oracle's training episodes per seed (default 100; the cache keeps them)")
     parser.add_argument("--quick", action="store_true")
