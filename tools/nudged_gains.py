@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import GAIN_NAMES, Gains
-from hopper_core.control.policy import GainsPolicy
+from hopper_core.control.policy import ReplayPolicy
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.headroom import HeadroomConfig, Runner
@@ -47,16 +47,6 @@ def nudged(best: Gains, fractions: tuple[float, ...] = NUDGES) -> dict[str, Gain
     return out
 
 
-class Replay(GainsPolicy):
-    """Gains given bound by bound: a recorded schedule played again."""
-
-    def __init__(self, gains: list[Gains]) -> None:
-        self.gains = gains
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.gains[min(bound, len(self.gains) - 1)]
-
-
 def scaled(gains: Gains, best: Gains, nudge: Gains) -> Gains:
     """``gains`` with each gain scaled as ``nudge`` scales the best fixed gains (by exactly 1 where it does not)."""
     return Gains.from_array(gains.as_array() * (nudge.as_array() / best.as_array()))
@@ -68,7 +58,7 @@ def oracle_replays(scenario: Scenario, choices: list[list[Gains]], best: Gains, 
     scores, falls = [], []
     drawn = [scenario.episode("heldout", i) for i in range(len(choices))]
     for nudge in variants.values():
-        results = run_jobs([(i, ic, Replay([scaled(g, best, nudge) for g in choices[i]]), config)
+        results = run_jobs([(i, ic, ReplayPolicy([scaled(g, best, nudge) for g in choices[i]]), config)
                             for i, (ic, config) in enumerate(drawn)], workers=workers)
         scores.append([r.score for r in results])
         falls.append(sum(r.fallen for r in results))

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from hopper_core.control.gains import Gains
-from hopper_core.control.policy import GainsPolicy
+from hopper_core.control.policy import ReplayPolicy
 from hopper_core.robot.initial_conditions import InitialCondition
 from hopper_core.robot.simulator import Simulator
 from hopper_core.task.episode import EpisodeConfig, run_episode
@@ -28,18 +28,10 @@ LOOK_AHEAD_M = 0.3
 """A decision counts as over a patch or block from this far before it (the next stance lands there)."""
 
 
-class _Replay(GainsPolicy):
-    def __init__(self, gains: Sequence[Gains]) -> None:
-        self.gains = list(gains)
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.gains[bound]
-
-
 def choice_rows(sim: Simulator, ic: InitialCondition, config: EpisodeConfig, chosen: Sequence[Gains]
                 ) -> list[list[float]]:
     """The context of each of the oracle's decisions and its choice (rows of :data:`CHOICE_FIELDS`)."""
-    result = run_episode(ic, _Replay(chosen), config, sim=sim, record=True)
+    result = run_episode(ic, ReplayPolicy(chosen), config, sim=sim, record=True)
     times, xs = result.column("time"), result.column("x")
     rows = []
     for bound, gains in zip(result.bounds, chosen, strict=False):

@@ -92,6 +92,19 @@ class FixedGainsPolicy(GainsPolicy):
         return f"FixedGainsPolicy({self.gains})"
 
 
+class ReplayPolicy(GainsPolicy):
+    """Recorded gains played again bound by bound (an oracle's choices, a logged schedule); past the end of the
+    record, its last gains."""
+
+    def __init__(self, gains: Sequence[Gains]) -> None:
+        if not gains:
+            raise ValueError("ReplayPolicy needs at least one recorded gain vector")
+        self.gains = list(gains)
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.gains[min(bound, len(self.gains) - 1)]
+
+
 class RandomGainsPolicy(GainsPolicy):
     """Fresh gains every bound: ``center + scale * N(0, 1)`` per gain, clipped to the safe ranges.
 
