@@ -55,8 +55,14 @@ def test_learning_scheduler_learns_checkpoints_and_resumes_the_same_q(tmp_path):
         node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC, lambda m: q_values.append(hi.msg_to_q_values(m)),
                                  hi.Q_VALUES_QOS)
         observer.start_sim()
-        observer.wait_for(lambda: sum(not s.warming_up for s in stats) >= 2 and checkpoint.exists(), 60,
-                          "two learning episodes and a checkpoint")
+        def episode_ended(episode: int) -> bool:
+            return any(b.done and b.episode == episode for b in bounds)
+
+        # stats and bounds are separate topics from separate processes: a stats message may overtake its episode's
+        # last bound, so wait for both sides of every episode compared below
+        observer.wait_for(lambda: sum(not s.warming_up for s in stats) >= 2 and checkpoint.exists()
+                          and all(episode_ended(s.episode) for s in stats), 60,
+                          "two learning episodes, their last bounds and a checkpoint")
         assert any("warm-up over: fitted 10 kernels" in line for line in graph.output)
         assert stats[0].warming_up and stats[0].epsilon == 1.0 and stats[0].bounds_learned == 0
         learned = [s for s in stats if not s.warming_up]
