@@ -50,7 +50,8 @@ from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments import oracle
 from hopper_experiments.adapt import keep
 from hopper_experiments.headroom import DESIGNED_GRID
-from hopper_experiments.imitation import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data, scores
+from hopper_experiments.imitation import scores
+from hopper_experiments.oracle_data import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data
 from hopper_experiments.reproduce import source_digest
 from hopper_experiments.stats import bootstrap_ci
 

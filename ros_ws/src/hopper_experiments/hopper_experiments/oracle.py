@@ -64,15 +64,22 @@ def _run_bounds(state: _State, gains: Gains, bounds: int) -> tuple[float, bool]:
     return run.total - start - lost, tick is None
 
 
+Look = dict[Gains, list[tuple[float, bool]]]
+"""What :func:`choose` saw of each candidate: after each stage it reached (one bound, the horizon, the tail), its
+value so far and whether the episode had fallen by then."""
+
+
 def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 2, refine: int = 8,
-           base: Gains | None = None, tail: int = 2, check: int = 3) -> Gains:
+           base: Gains | None = None, tail: int = 2, check: int = 3, look: Look | None = None) -> Gains:
     """The grid vector that does best from this decision (the simulation and ``state`` are left as they were).
 
     Every candidate plays one bound from the decision's snapshot; the ``refine`` best go on from where their
     first bound left them (a snapshot each: bit for bit what playing both bounds in one go gives) for the rest of
     the horizon, holding their gains. With a ``base`` (the best fixed gains, one of the grid), the ``check`` best
     and the base then play ``tail`` more bounds with the base gains, and the best over the whole look decides: a
-    choice that looks good for two bounds but sets up a fall just after loses to one that does not."""
+    choice that looks good for two bounds but sets up a fall just after loses to one that does not. A ``look``
+    given is filled with every candidate's values and falls stage by stage (what a learner of risk can use)."""
+    look = {} if look is None else look
     saved = sim.snapshot()
     memo = {id(sim): sim}
     taken: list[Any] = []  # snapshots to forget
@@ -84,6 +91,7 @@ def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 
             sim.restore(saved)
             branch = copy.deepcopy(state, dict(memo))
             values[gains], over = _run_bounds(branch, gains, 1)
+            look[gains] = [(values[gains], branch.run.fallen)]
             if horizon > 1 and not over:
                 at[gains], worlds[gains] = sim.snapshot(), branch
                 taken.append(at[gains])
@@ -96,6 +104,7 @@ def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 
                     sim.restore(at.pop(gains))
                     gain, over = _run_bounds(worlds[gains], gains, horizon - 1)
                     values[gains] += gain
+                    look[gains].append((values[gains], worlds[gains].run.fallen))
                     if over:
                         del worlds[gains]
                     else:
@@ -108,6 +117,7 @@ def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 
                 if gains in worlds and gains in at:
                     sim.restore(at[gains])
                     values[gains] += _run_bounds(worlds[gains], base, tail)[0]
+                    look[gains].append((values[gains], worlds[gains].run.fallen))
             values = {gains: values[gains] for gains in finalists}
         winner = max(values, key=values.get)
         sim.restore(saved)
@@ -119,9 +129,10 @@ def choose(sim: HopperSim, state: _State, grid: Sequence[Gains], horizon: int = 
 
 
 def oracle_episode(sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, grid: Sequence[Gains],
-                   horizon: int = 2, refine: int = 8, base: Gains | None = None, tail: int = 2
-                   ) -> tuple[EpisodeResult, list[Gains]]:
-    """One episode with the oracle's gains at every decision; returns its result and the gains it chose."""
+                   horizon: int = 2, refine: int = 8, base: Gains | None = None, tail: int = 2,
+                   looks: list[Look] | None = None) -> tuple[EpisodeResult, list[Gains]]:
+    """One episode with the oracle's gains at every decision; returns its result and the gains it chose (and,
+    given ``looks``, appends what it saw of the candidates at each decision)."""
     run = Episode(sim, ic, config)
     controller = RaibertController(config.controller)
     tick = run.next_tick()
@@ -129,7 +140,10 @@ def oracle_episode(sim: HopperSim, ic: InitialCondition, config: EpisodeConfig, 
     while tick is not None:
         if tick.decision is not None:
             state = _State(run, controller, tick)
-            gains = choose(sim, state, grid, horizon, refine, base, tail)
+            look: Look = {}
+            gains = choose(sim, state, grid, horizon, refine, base, tail, look=look)
+            if looks is not None:
+                looks.append(look)
             chosen.append(gains)
             controller.set_gains(gains)
             run.decide(gains)
