@@ -3,11 +3,10 @@
 import json
 import math
 
-import numpy as np
 import pytest
 
 from hopper_core.control.gains import HAND_TUNED, Gains
-from hopper_core.control.policy import GainsPolicy
+from hopper_core.control.policy import ReplayPolicy
 from hopper_core.robot.sim import HopperSim
 from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import SCENARIOS, Scenario
@@ -19,22 +18,12 @@ FAST_COMMANDS = Scenario("fast", seed=1, command_changes=3, command_speed=(0.0, 
 GRID = (HAND_TUNED, Gains(0.04, 10.0, 0.05), Gains(0.18, 45.0, 0.7))
 
 
-class Replay(GainsPolicy):
-    """The gains an oracle chose, bound by bound."""
-
-    def __init__(self, gains: list[Gains]) -> None:
-        self.gains = gains
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.gains[bound]
-
-
 def test_the_oracle_s_episode_is_exactly_the_replay_of_the_gains_it_chose():
     ic, config = SCENARIOS["push"].episode("heldout", 0)
     config = type(config)(**{**config.__dict__, "max_steps": 300})
     with HopperSim() as sim:
         result, chosen = oracle_episode(sim, ic, config, GRID, horizon=2, refine=2)
-        replay = run_episode(ic, Replay(chosen), config, sim=sim)
+        replay = run_episode(ic, ReplayPolicy(chosen), config, sim=sim)
     assert len(chosen) == len(result.bounds) and set(chosen) <= set(GRID)
     assert replay.total_reward == result.total_reward and replay.fallen == result.fallen
 
@@ -44,12 +33,32 @@ def test_the_oracle_avoids_the_fall_that_a_fixed_vector_of_its_grid_makes():
     bad = Gains(0.5, 100.0, 0.0)
     with HopperSim() as sim:
         def falls(ic, config, gains: Gains) -> bool:
-            return run_episode(ic, Replay([gains] * 100), config, sim=sim).fallen
+            return run_episode(ic, ReplayPolicy([gains]), config, sim=sim).fallen
 
         ic, config = next(e for e in FAST_COMMANDS.episodes("train", 10)
                           if falls(*e, bad) and not falls(*e, HAND_TUNED))
-        result, chosen = oracle_episode(sim, ic, config, (bad, HAND_TUNED), horizon=2, refine=2)
+        looks: list = []
+        result, chosen = oracle_episode(sim, ic, config, (bad, HAND_TUNED), horizon=2, refine=2, looks=looks)
     assert not result.fallen and chosen.count(HAND_TUNED) > chosen.count(bad)
+    # what it saw: both candidates at every decision, the bad one falling somewhere, and each choice the best of
+    # those looked at as far
+    assert len(looks) == len(chosen) and all(set(look) == {bad, HAND_TUNED} for look in looks)
+    assert any(fell for look in looks for _, fell in look[bad])
+    for look, won in zip(looks, chosen, strict=True):
+        assert all(look[won][-1][0] >= stages[-1][0] for stages in look.values() if len(stages) == len(look[won]))
+
+
+def test_the_oracle_s_look_reaches_the_tail_for_its_finalists_and_the_base():
+    ic, config = SCENARIOS["push"].episode("heldout", 0)
+    config = type(config)(**{**config.__dict__, "max_steps": 300})
+    looks: list = []
+    with HopperSim() as sim:
+        _, chosen = oracle_episode(sim, ic, config, GRID, horizon=2, refine=1, base=HAND_TUNED, tail=1, looks=looks)
+    assert len(looks) == len(chosen) and all(set(look) == set(GRID) for look in looks)
+    first = looks[0]
+    assert len(first[HAND_TUNED]) == 3  # one bound, the horizon, the tail: the base always goes the whole way
+    assert sum(len(stages) == 3 for stages in first.values()) == 2  # refine 1: the best first bound and the base
+    assert all(not fell for stages in first.values() for _, fell in stages)  # the first bounds do not fall here
 
 
 def test_a_quick_headroom_run_writes_the_summary_a_reader_expects(tmp_path):
