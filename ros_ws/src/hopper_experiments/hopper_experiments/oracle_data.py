@@ -23,8 +23,9 @@ from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 
 TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # training split (tree FQI's seed 4 starts at 50,000 too)
-CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.robot.terrain", "hopper_core.robot.wear",
-        "hopper_experiments.oracle", "hopper_experiments.headroom", "hopper_experiments.oracle_data")
+CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.task.lookahead", "hopper_core.robot.terrain",
+        "hopper_core.robot.wear", "hopper_experiments.oracle", "hopper_experiments.headroom",
+        "hopper_experiments.oracle_data")
 """What the oracle's episodes depend on: a change of any of these files makes the cache miss."""
 
 
