@@ -49,7 +49,7 @@ from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments import oracle
 from hopper_experiments.adapt import keep
-from hopper_experiments.headroom import DESIGNED_GRID
+from hopper_experiments.headroom import oracle_grid
 from hopper_experiments.imitation import scores
 from hopper_experiments.oracle_data import CODE, TRAIN_FROM, VALIDATION_FROM, last_bound, oracle_data
 from hopper_experiments.reproduce import source_digest
@@ -63,10 +63,6 @@ _sim: HopperSim | None = None
 
 def history(record: BoundRecord | None) -> np.ndarray:
     return np.array(last_bound(record))
-
-
-def candidates(best: Gains) -> tuple[Gains, ...]:
-    return tuple(dict.fromkeys((*DESIGNED_GRID, best)))
 
 
 def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[str, list]:
@@ -87,7 +83,7 @@ def labelled_decisions(job: tuple[Scenario, Gains, int, GainsPolicy]) -> dict[st
             last = tick.closed
         if tick.decision is not None:
             d = tick.decision
-            label = oracle.choose(_sim, oracle._State(run, controller, tick), candidates(best), 2, 8, best, 2)
+            label = oracle.choose(_sim, oracle._State(run, controller, tick), oracle_grid(best), 2, 8, best, 2)
             for key, value in (("ahead", list(d.ahead)), ("state", d.state.tolist()), ("command", list(d.command)),
                                ("history", history(last).tolist()), ("gains", label.as_array().tolist())):
                 rows[key].append(value)
@@ -178,7 +174,7 @@ def probe(name: str, headroom: dict, learners: tuple[str, ...], n_train: int, n_
     start = time.perf_counter()
 
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
-    grid = np.array([g.as_array() for g in candidates(best)])
+    grid = np.array([g.as_array() for g in oracle_grid(best)])
     data = oracle_data(scenario, best, TRAIN_FROM, n_train, cache, 0)
     validation = range(VALIDATION_FROM, VALIDATION_FROM + n_validation)
     fixed_v, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), 0)

@@ -47,6 +47,12 @@ from hopper_experiments.stats import bootstrap_ci
 
 DESIGNED_GRID = tuple(Gains(k, p, d) for k, p, d in product((0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)))
 """27 vectors over the part of the safe ranges where this robot hops (k_foot s, kp_att 1/s, kd_att)."""
+
+
+def oracle_grid(best: Gains) -> tuple[Gains, ...]:
+    """The oracle's candidates: the designed grid and the best fixed gains (once: they may be a grid vector)."""
+    return tuple(dict.fromkeys((*DESIGNED_GRID, best)))
+
 CACHE_VERSION = "3"
 
 
@@ -167,8 +173,7 @@ def _job(args: tuple[Scenario, tuple]) -> list:
         result = run_episode(ic, FixedGainsPolicy(gains), config, sim=_worker_sim)
         return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms]
     horizon, refine, tail, _version = oracle_args  # the version is part of the cache key only
-    grid = tuple(dict.fromkeys((*DESIGNED_GRID, gains)))  # the best fixed gains may be a grid vector
-    result, chosen = oracle_episode(_worker_sim, ic, config, grid, horizon, refine, base=gains, tail=tail)
+    result, chosen = oracle_episode(_worker_sim, ic, config, oracle_grid(gains), horizon, refine, base=gains, tail=tail)
     return [result.score, result.fallen, result.speed_rms, result.attitude_rms, result.apex_height_rms,
             choice_rows(_worker_sim, ic, config, chosen)]
 

@@ -26,7 +26,7 @@ from hopper_core.learning.fqi import ExplorePolicy, GreedyFQIPolicy, TreeFQI, sa
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.experiment_cli import add_backend_options, at_least_one, known_names, on_backend
-from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig, oracle_episodes
+from hopper_experiments.headroom import HeadroomConfig, oracle_episodes, oracle_grid
 from hopper_experiments.stats import bootstrap_ci
 
 if TYPE_CHECKING:
@@ -73,7 +73,7 @@ def episodes(scenario: Scenario, split: str, indices: range, policy: GainsPolicy
 
 def candidate_set(best: Gains) -> np.ndarray:
     """The designed grid and the best fixed gains (last, unless the grid has them)."""
-    return np.array([g.as_array() for g in dict.fromkeys([*DESIGNED_GRID, best])])
+    return np.array([g.as_array() for g in oracle_grid(best)])
 
 
 def learn_one(scenario: Scenario, best: Gains, seed: int, config: LearnConfig, workers: int

@@ -19,7 +19,7 @@ from hopper_core.control.policy import BoundRecord
 from hopper_core.task.parallel import parallel_map
 from hopper_core.task.scenarios import Scenario
 from hopper_experiments.adapt import keep
-from hopper_experiments.headroom import DESIGNED_GRID, HeadroomConfig
+from hopper_experiments.headroom import HeadroomConfig, oracle_grid
 from hopper_experiments.reproduce import SIMULATION_MODULES, source_digest
 
 TRAIN_FROM, VALIDATION_FROM, PER_SEED = 50_000, 60_000, 1_000  # training split (tree FQI's seed 4 starts at 50,000 too)
@@ -27,11 +27,6 @@ CODE = (*SIMULATION_MODULES, "hopper_core.task.scenarios", "hopper_core.task.loo
         "hopper_core.robot.wear", "hopper_experiments.oracle", "hopper_experiments.headroom",
         "hopper_experiments.oracle_data")
 """What the oracle's episodes depend on: a change of any of these files makes the cache miss."""
-
-
-def oracle_grid(best: Gains) -> tuple[Gains, ...]:
-    """The oracle's candidates: the designed grid and the best fixed gains (once)."""
-    return tuple(dict.fromkeys((*DESIGNED_GRID, best)))
 
 
 _sim = None
@@ -89,5 +84,3 @@ def oracle_data(scenario: Scenario, best: Gains, first: int, n: int, cache: Path
         kept = keep(path, kept + parallel_map(oracle_decisions, [(scenario, best, first + i)
                                                                  for i in range(len(kept), n)], workers))
     return kept[:n]
-
-
