@@ -1,10 +1,13 @@
 """The oracle's imitation as a schedule: what it plays, its file, and the bad files it refuses."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import hopper_bringup
 from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
-from hopper_core.learning.fqi import FlatForest, decision_features, load_schedule, unit_gains
+from hopper_core.learning.fqi import FEATURE_NAMES, FlatForest, decision_features, load_schedule, unit_gains
 from hopper_core.learning.imitation import (
     LOOKAHEAD_FEATURES,
     ImitationSchedule,
@@ -13,7 +16,10 @@ from hopper_core.learning.imitation import (
     save_imitation,
 )
 from hopper_core.learning.qfunction import QFileError
-from hopper_core.task.lookahead import AHEAD_NAMES
+from hopper_core.task.lookahead import AHEAD_NAMES, COMMAND_AND_HEIGHT_NAMES
+
+STEP = AHEAD_NAMES.index("ground_ahead_0.3m")
+SCHEDULES = Path(hopper_bringup.__file__).parent / "schedules"
 
 
 def decisions(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -83,18 +89,45 @@ def test_an_imitation_file_loads_as_the_same_schedule_and_a_bad_one_is_refused_b
         load_schedule(tmp_path / "bad.npz")
 
 
+def test_a_schedule_told_the_friction_ahead_reads_it_by_name_and_the_shipped_ones_still_load(tmp_path):
+    """The lookahead grew by the friction ahead: a schedule reads the values it names, wherever they sit, and the
+    shipped schedules (learned with the first seven) load and read those seven."""
+    states, commands, gains = decisions(1500)
+    rng = np.random.default_rng(4)
+    ahead = np.zeros((1500, len(AHEAD_NAMES)))
+    ice = AHEAD_NAMES.index("friction_ahead_0.3m")
+    ahead[:, ice] = rng.choice([0.0, -0.9], 1500)
+    gains[:, 0] = np.where(ahead[:, ice] < 0, 0.0, 0.3)
+    names = ("friction_ahead_0.3m", "ground_ahead_0.15m")
+    forest = fit_imitation(imitation_features(states, commands, ahead, names), gains, n_estimators=10,
+                           min_samples_leaf=5)
+    policy = load_schedule(save_imitation(ImitationSchedule(forest, HAND_TUNED, 1.0, ahead=names), tmp_path / "f.npz"))
+    assert policy.feature_names == (*FEATURE_NAMES, *names)
+    slippery = np.zeros(len(AHEAD_NAMES))
+    slippery[ice] = -0.9
+    assert policy.choose_ahead(states[0], 1, tuple(commands[0]), slippery).k_foot < 0.05 < 0.25 < \
+        policy.choose_ahead(states[0], 1, tuple(commands[0]), np.zeros(len(AHEAD_NAMES))).k_foot
+    with pytest.raises(ValueError, match="unknown lookahead"):
+        ImitationSchedule(forest, HAND_TUNED, 1.0, ahead=("friction_ahead_9m",))
+    shipped = load_schedule(SCHEDULES / "terrain-imitation.npz")
+    assert isinstance(shipped, ImitationSchedule) and shipped.feature_names == LOOKAHEAD_FEATURES
+    assert shipped.ahead == COMMAND_AND_HEIGHT_NAMES
+    assert shipped.choose_ahead(states[0], 1, tuple(commands[0]), slippery) == \
+        shipped.choose_ahead(states[0], 1, tuple(commands[0]), np.zeros(len(AHEAD_NAMES)))  # it reads no friction
+
+
 def test_a_schedule_learned_with_the_lookahead_plays_what_lies_ahead_and_its_file_says_so(tmp_path):
     """A teacher that lowers kp_att before a step up: the same state gets other gains when a step is ahead, the file
     keeps the lookahead, and a schedule without it refuses nothing but ignores what lies ahead."""
     states, commands, gains = decisions(2000)
     rng = np.random.default_rng(3)
     ahead = np.zeros((2000, len(AHEAD_NAMES)))
-    ahead[:, -2] = rng.choice([0.0, 0.05], 2000)  # the ground 0.3 m ahead: flat, or a 5 cm step
-    gains[:, 1] = np.where(ahead[:, -2] > 0, 5.0, 40.0)
+    ahead[:, STEP] = rng.choice([0.0, 0.05], 2000)  # the ground 0.3 m ahead: flat, or a 5 cm step
+    gains[:, 1] = np.where(ahead[:, STEP] > 0, 5.0, 40.0)
     forest = fit_imitation(imitation_features(states, commands, ahead), gains, n_estimators=10, min_samples_leaf=5)
-    policy = ImitationSchedule(forest, HAND_TUNED, 1.0, lookahead=True)
+    policy = ImitationSchedule(forest, HAND_TUNED, 1.0, ahead=COMMAND_AND_HEIGHT_NAMES)
     step = np.zeros(len(AHEAD_NAMES))
-    step[-2] = 0.05
+    step[STEP] = 0.05
     flat = policy.choose_ahead(states[0], 1, tuple(commands[0]), np.zeros(len(AHEAD_NAMES)))
     before_step = policy.choose_ahead(states[0], 1, tuple(commands[0]), step)
     assert before_step.kp_att < 10 < 35 < flat.kp_att
@@ -105,9 +138,13 @@ def test_a_schedule_learned_with_the_lookahead_plays_what_lies_ahead_and_its_fil
     assert isinstance(again, ImitationSchedule) and again.lookahead and again.feature_names == LOOKAHEAD_FEATURES
     assert again.choose_ahead(states[0], 1, tuple(commands[0]), step) == before_step
     data = dict(np.load(tmp_path / "lookahead.npz"))
-    np.savez(tmp_path / "bad.npz", **dict(data, feature_names=np.array(LOOKAHEAD_FEATURES[:-1])))
-    with pytest.raises(QFileError, match="made for features"):
-        load_schedule(tmp_path / "bad.npz")
+    for bad in ((*LOOKAHEAD_FEATURES[:-1], "ground_ahead_9m"), (*LOOKAHEAD_FEATURES, "ground_ahead_0.3m")):
+        np.savez(tmp_path / "bad.npz", **dict(data, feature_names=np.array(bad)))  # unknown, or named twice
+        with pytest.raises(QFileError, match="made for features"):
+            load_schedule(tmp_path / "bad.npz")
+    np.savez(tmp_path / "short.npz", **dict(data, feature_names=np.array(LOOKAHEAD_FEATURES[:STEP + 6])))
+    with pytest.raises(QFileError, match="inconsistent forest"):  # the forest reads a value the file does not name
+        load_schedule(tmp_path / "short.npz")
     present = ImitationSchedule(fit_imitation(decision_features(states, commands), gains, n_estimators=5), HAND_TUNED)
     assert not present.lookahead
     assert present.choose_ahead(states[0], 1, tuple(commands[0]), step) == \

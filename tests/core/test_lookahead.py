@@ -9,9 +9,16 @@ from hopper_core.control.command import SpeedProfile
 from hopper_core.control.gains import HAND_TUNED
 from hopper_core.control.policy import GainsPolicy
 from hopper_core.robot.initial_conditions import InitialCondition
-from hopper_core.robot.terrain import FLAT, Block, Terrain
+from hopper_core.robot.terrain import FLAT, Block, Terrain, patch
 from hopper_core.task.episode import EpisodeConfig, run_episode
-from hopper_core.task.lookahead import AHEAD_NAMES, COMMAND_AHEAD_S, GROUND_AHEAD_M, lookahead
+from hopper_core.task.lookahead import (
+    AHEAD_NAMES,
+    COMMAND_AHEAD_S,
+    COMMAND_AND_HEIGHT_NAMES,
+    FRICTION_AHEAD_M,
+    GROUND_AHEAD_M,
+    lookahead,
+)
 
 
 def named(values) -> dict[str, float]:
@@ -31,7 +38,24 @@ def test_the_command_s_next_change_and_the_step_in_front_are_seen_before_they_co
     assert on_top["command_change_x_1s"] == 0 and on_top["ground_ahead_0.6m"] == pytest.approx(-0.04)
     sideways = named(lookahead(None, Terrain((Block(-1, 1, 0.2, 1.0, height=0.03),)), 0.0, (0, 0), (0.0, 0.8)))
     assert sideways["ground_ahead_0.3m"] == pytest.approx(0.03)  # along the command's heading, not +x
-    assert len(AHEAD_NAMES) == 2 * len(COMMAND_AHEAD_S) + len(GROUND_AHEAD_M)
+    assert len(AHEAD_NAMES) == 2 * len(COMMAND_AHEAD_S) + len(GROUND_AHEAD_M) + len(FRICTION_AHEAD_M)
+    assert AHEAD_NAMES[:len(COMMAND_AND_HEIGHT_NAMES)] == COMMAND_AND_HEIGHT_NAMES  # the first seven, as they were
+
+
+def test_a_slippery_patch_is_seen_ahead_then_underfoot_relative_to_the_ground_s_friction():
+    ice = Terrain((patch(1.0, 2.0, friction=0.1), Block(3.0, 4.0, height=0.05)))
+    def friction(x, ground=1.0, command=(0.8, 0.0)):
+        seen = named(lookahead(None, ice, 0.0, (x, 0.0), command, ground))
+        return [seen[f"friction_ahead_{d:g}m"] for d in FRICTION_AHEAD_M]
+    assert friction(0.0) == pytest.approx([0, 0, 0, 0])
+    assert friction(0.5) == pytest.approx([0, 0, 0, -0.9])  # 0.6 m ahead: on the patch
+    assert friction(0.8) == pytest.approx([0, 0, -0.9, -0.9])
+    assert friction(1.5) == pytest.approx([-0.9, -0.9, -0.9, 0])  # on it, its end 0.5 m ahead
+    assert friction(1.5, ground=0.6) == pytest.approx([-0.5, -0.5, -0.5, 0])
+    assert friction(2.8) == pytest.approx([0, 0, 0, 0])  # a step that keeps the ground's friction
+    assert friction(0.8, command=(-0.8, 0.0)) == pytest.approx([0, 0, 0, 0])  # behind the heading: not ahead
+    assert named(lookahead(None, ice, 0.0, (0.8, 0.0), (0.8, 0.0)))["ground_ahead_0.3m"] == \
+        pytest.approx(0.003)  # the patch's few millimetres
 
 
 class Recorder(GainsPolicy):

@@ -18,6 +18,7 @@ from hopper_core.control.policy import GainsPolicy, RandomGainsPolicy
 from hopper_core.learning.fqi import load_schedule
 from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, imitation_features, save_imitation
 from hopper_core.task.episode import run_episode
+from hopper_core.task.lookahead import AHEAD_NAMES
 from hopper_core.task.scenarios import DEMO, SCENARIOS, Scenario
 from hopper_ros import interfaces as hi
 
@@ -175,12 +176,14 @@ def test_a_schedule_that_looks_ahead_reads_it_on_the_graph_as_in_process(tmp_pat
     rng = np.random.default_rng(0)
     n = 600
     states, commands = rng.normal(scale=0.3, size=(n, 6)), rng.uniform(0.3, 1.0, size=(n, 2))
-    ahead = np.column_stack([rng.normal(scale=0.3, size=(n, 4)), rng.choice([0.0, 0.03], size=(n, 3))])
+    ahead = np.column_stack([rng.normal(scale=0.3, size=(n, 4)), rng.choice([0.0, 0.03], size=(n, 3)),
+                             rng.choice([0.0, -0.5], size=(n, 4))])  # command changes, steps, a patch
     low, high = gain_bounds()
-    unit = np.column_stack([0.5 + 0.4 * np.tanh(ahead[:, 1]), 0.2 + 10 * ahead[:, 5], 0.5 + 0.4 * np.tanh(ahead[:, 0])])
-    forest = fit_imitation(imitation_features(states, commands, ahead), low + np.clip(unit, 0, 1) * (high - low),
-                           n_estimators=5, min_samples_leaf=5)
-    schedule = save_imitation(ImitationSchedule(forest, HAND_TUNED, 1.0, lookahead=True), tmp_path / "ahead.npz")
+    unit = np.column_stack([0.5 + 0.4 * np.tanh(ahead[:, 1]) + 0.4 * ahead[:, 9], 0.2 + 10 * ahead[:, 5],
+                            0.5 + 0.4 * np.tanh(ahead[:, 0])])
+    features = imitation_features(states, commands, ahead, AHEAD_NAMES)
+    forest = fit_imitation(features, low + np.clip(unit, 0, 1) * (high - low), n_estimators=5, min_samples_leaf=5)
+    schedule = save_imitation(ImitationSchedule(forest, HAND_TUNED, 1.0, ahead=AHEAD_NAMES), tmp_path / "ahead.npz")
     path = tmp_path / "everything.yaml"
     path.write_text(yaml.safe_dump(EVERYTHING.to_dict()))
     index = 2

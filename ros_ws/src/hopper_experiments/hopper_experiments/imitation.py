@@ -23,6 +23,7 @@ from hopper_core.control.gains import Gains
 from hopper_core.control.policy import FixedGainsPolicy
 from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, imitation_features, save_imitation
 from hopper_core.task.evaluation import run_jobs
+from hopper_core.task.lookahead import COMMAND_AND_HEIGHT_NAMES
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.learn import against_headroom, episodes
 from hopper_experiments.oracle_data import PER_SEED, TRAIN_FROM, VALIDATION_FROM, oracle_data
@@ -39,7 +40,8 @@ class ImitationConfig:
     validation_episodes: int = 80  # per seed, training-split episodes; all seeds' together choose leaf and shrink
     shrinks: tuple[float, ...] = (0.5, 1.0)
     leaves: tuple[int, ...] = (1, 20)  # min_samples_leaf candidates: the oracle's own choices, or smoothed over 20
-    lookahead: bool = True  # the forest reads what lies ahead (hopper_core.task.lookahead) besides the state
+    ahead: tuple[str, ...] = COMMAND_AND_HEIGHT_NAMES  # what lies ahead the forest reads besides the state
+    # (hopper_core.task.lookahead; the command's change and the ground's height; () for the present state only)
     n_heldout: int = 300
     n_estimators: int = 50
 
@@ -70,7 +72,8 @@ def learn_one(scenario: Scenario, best: Gains, seed: int, config: ImitationConfi
     mean difference from the best fixed gains on its validation episodes (paired)."""
     data = oracle_data(scenario, best, TRAIN_FROM + PER_SEED * seed, config.oracle_episodes, cache, workers)
     features = np.vstack([imitation_features(np.array(d["state"]), np.array(d["command"]),
-                                             np.array(d["ahead"]) if config.lookahead else None) for d in data])
+                                             np.array(d["ahead"]) if config.ahead else None, config.ahead)
+                          for d in data])
     chosen = np.vstack([np.array(d["gains"]) for d in data])
     forests = {leaf: fit_imitation(features, chosen, config.n_estimators, leaf, seed) for leaf in config.leaves}
     first = VALIDATION_FROM + PER_SEED * seed
@@ -78,7 +81,7 @@ def learn_one(scenario: Scenario, best: Gains, seed: int, config: ImitationConfi
     fixed, _ = scores(scenario, "train", validation, FixedGainsPolicy(best), workers)
     return forests, {
         "validation_diff": {variant_key(leaf, s): float((scores(
-            scenario, "train", validation, ImitationSchedule(forest, best, s, config.lookahead), workers)[0]
+            scenario, "train", validation, ImitationSchedule(forest, best, s, config.ahead), workers)[0]
             - fixed).mean()) for leaf, forest in forests.items() for s in config.shrinks},
         "decisions": len(features), "oracle_training_score": float(np.mean([d["score"] for d in data]))}
 
@@ -105,7 +108,7 @@ def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, worker
     (leaf, shrink), pooled = pooled_choice([choice for _, choice in fitted], config)
     learned, falls = [], []
     for seed, (forests, _) in zip(config.seeds, fitted, strict=True):
-        policy = ImitationSchedule(forests[leaf], best, shrink, config.lookahead)
+        policy = ImitationSchedule(forests[leaf], best, shrink, config.ahead)
         if schedules is not None and seed == config.seeds[0]:
             schedules.mkdir(parents=True, exist_ok=True)
             save_imitation(policy, schedules / f"{name}-imitation.npz", provenance=(
@@ -119,7 +122,7 @@ def measure(name: str, headroom: dict[str, Any], config: ImitationConfig, worker
     return {"atr": float(learned_arr.mean()), "falls": float(np.mean(falls)), "atr_best_fixed": float(fixed.mean()),
             "falls_best_fixed": int(fixed_falls), **against_headroom(learned_arr, fixed, scenario, headroom),
             "training_episodes": config.budget, "oracle_episodes": config.oracle_episodes,
-            "lookahead": config.lookahead,
+            "lookahead": bool(config.ahead), "ahead": list(config.ahead),
             "n_seeds": len(config.seeds),
             "per_seed_diff": (learned_arr - fixed[None, :]).mean(axis=1).tolist(),
             "min_samples_leaf": leaf, "shrink": shrink, "pooled_validation_diff": pooled,

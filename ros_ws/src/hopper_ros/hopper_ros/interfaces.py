@@ -123,11 +123,12 @@ values are the decision state. ``reward`` (sum of step rewards), ``steps`` (rewa
 ``fallen`` describe the bound that just ended (bound - 1; zeros and the gains in force for bound 0).
 ``done`` = 1 marks the end of the episode: no bound starts, the state is the final one. ``cmd_vx``, ``cmd_vy``
 are the operating point: the speed command in force at the decision (m/s along odom x and y), which a schedule
-may key on; the report's 6-D state stays as it was. The last seven (``command_change_x_0.5s`` ..
-``ground_ahead_0.6m``, :data:`hopper_core.task.lookahead.AHEAD_NAMES`) say what lies ahead of the decision: the
-command's change over the next 0.5 and 1 s (m/s) and the ground's height 0.15, 0.3 and 0.6 m ahead along the
-command's heading minus the height under the body (m), as a planner and a terrain map would tell them; zeros at
-the end of an episode.
+may key on; the report's 6-D state stays as it was. The last eleven (``command_change_x_0.5s`` ..
+``friction_ahead_0.6m``, :data:`hopper_core.task.lookahead.AHEAD_NAMES`) say what lies ahead of the decision: the
+command's change over the next 0.5 and 1 s (m/s), the ground's height 0.15, 0.3 and 0.6 m ahead along the
+command's heading minus the height under the body (m), and the friction coefficient under the body and 0.15, 0.3
+and 0.6 m ahead minus the ground's, as a planner and a terrain map would tell them; zeros at the end of an
+episode.
 """
 
 

@@ -284,7 +284,8 @@ def checked_header(path: Path, data: dict[str, np.ndarray], needed: set[str],
 
 def load_schedule(path: Path) -> GainsPolicy:
     """Read a file of :func:`save_schedule` (a greedy FQI schedule) or of
-    :func:`~hopper_core.learning.imitation.save_imitation` (an oracle's imitation); raises QFileError naming what
+    :func:`~hopper_core.learning.imitation.save_imitation` (an oracle's imitation) or of
+    :func:`~hopper_core.learning.modes.save_modes` (a schedule over told context modes); raises QFileError naming what
     is wrong with it."""
     path = Path(path)
     data = read_npz(path, "schedule")
@@ -292,6 +293,10 @@ def load_schedule(path: Path) -> GainsPolicy:
         from hopper_core.learning.imitation import imitation_from_arrays
 
         return imitation_from_arrays(path, data)
+    if "kind" in data and str(data["kind"]) == "modes":
+        from hopper_core.learning.modes import modes_from_arrays
+
+        return modes_from_arrays(path, data)
     checked_header(path, data, {"candidates", "baseline", "margin"})
     candidates = data["candidates"]
     if not (candidates.ndim == 2 and candidates.shape[1] == 3 and len(candidates) > 0

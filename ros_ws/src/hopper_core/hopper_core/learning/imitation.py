@@ -9,8 +9,10 @@ the forest's own; smaller: safer where the forest is unsure). The forest average
 similar states, so it plays gains between the oracle's modes: measured to pay (docs/learning.md); a classifier
 that plays the most probable candidate instead was tried and won less.
 
-With ``lookahead`` the forest also reads what lies ahead of the decision (``hopper_core.task.lookahead``: the speed
-command's next change, the ground in front), which the oracle sees coming and the present state does not.
+Told ``ahead`` (names of :data:`~hopper_core.task.lookahead.AHEAD_NAMES`) the forest also reads those values of
+what lies ahead of the decision (the speed command's next change, the ground's height and friction in front), which
+the oracle sees coming and the present state does not. A schedule file keeps the names it reads, so a schedule
+learned before the lookahead grew still reads the same values.
 """
 
 from __future__ import annotations
@@ -32,16 +34,30 @@ from hopper_core.learning.fqi import (
     unit_gains,
 )
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
-from hopper_core.task.lookahead import AHEAD_NAMES
+from hopper_core.task.lookahead import AHEAD_NAMES, COMMAND_AND_HEIGHT_NAMES
 
-LOOKAHEAD_FEATURES = (*FEATURE_NAMES, *AHEAD_NAMES)
-"""The inputs of a schedule learned with what lies ahead: FQI's 7 features, then the lookahead's 7."""
+LOOKAHEAD_FEATURES = (*FEATURE_NAMES, *COMMAND_AND_HEIGHT_NAMES)
+"""The inputs of a schedule learned with the command's change and the ground's height ahead (``speed``,
+``terrain``): FQI's 7 features, then those 7 lookahead values."""
 
 
-def imitation_features(states: np.ndarray, commands: np.ndarray, ahead: np.ndarray | None = None) -> np.ndarray:
-    """The forest's inputs for decisions: FQI's 7 features, then (with ``ahead``, (n, 7)) what lies ahead."""
+def ahead_columns(names: Sequence[str]) -> list[int]:
+    """Where the named values sit among :data:`AHEAD_NAMES` (ValueError naming an unknown or repeated one)."""
+    if unknown := [n for n in names if n not in AHEAD_NAMES]:
+        raise ValueError(f"unknown lookahead value(s) {unknown}: the lookahead has {list(AHEAD_NAMES)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"lookahead values named twice in {list(names)}")
+    return [AHEAD_NAMES.index(n) for n in names]
+
+
+def imitation_features(states: np.ndarray, commands: np.ndarray, ahead: np.ndarray | None = None,
+                       names: Sequence[str] = COMMAND_AND_HEIGHT_NAMES) -> np.ndarray:
+    """The forest's inputs for decisions: FQI's 7 features, then (with ``ahead``, (n, len(AHEAD_NAMES))) the
+    ``names`` values of what lies ahead."""
     features = decision_features(states, commands)
-    return features if ahead is None else np.column_stack([features, np.atleast_2d(ahead)])
+    if ahead is None:
+        return features
+    return np.column_stack([features, np.atleast_2d(ahead)[:, ahead_columns(names)]])
 
 
 def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 50, min_samples_leaf: int = 20,
@@ -61,19 +77,24 @@ def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 5
 
 
 class ImitationSchedule(GainsPolicy):
-    """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains; with
-    ``lookahead`` the forest reads what lies ahead too (told nothing, it assumes nothing changes: no command
-    change, flat ground)."""
+    """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains; told ``ahead``
+    (lookahead value names) the forest reads those too (told nothing, it assumes nothing changes: no command
+    change, uniform flat ground)."""
 
-    def __init__(self, forest: FlatForest, best: Gains, shrink: float = 1.0, lookahead: bool = False) -> None:
+    def __init__(self, forest: FlatForest, best: Gains, shrink: float = 1.0, ahead: Sequence[str] = ()) -> None:
         if not 0.0 <= shrink <= 1.0:
             raise ValueError(f"ImitationSchedule: shrink must be in [0, 1], got {shrink!r}")
-        self.forest, self.best, self.shrink, self.lookahead = forest, best, shrink, lookahead
+        ahead_columns(ahead)
+        self.forest, self.best, self.shrink, self.ahead = forest, best, shrink, tuple(ahead)
         self.low, self.high = gain_bounds()
 
     @property
+    def lookahead(self) -> bool:
+        return bool(self.ahead)
+
+    @property
     def feature_names(self) -> tuple[str, ...]:
-        return LOOKAHEAD_FEATURES if self.lookahead else FEATURE_NAMES
+        return (*FEATURE_NAMES, *self.ahead)
 
     def gains_for(self, features: np.ndarray) -> np.ndarray:
         """The schedule's gains (n, 3) for decisions' features (n, len(feature_names))."""
@@ -91,11 +112,12 @@ class ImitationSchedule(GainsPolicy):
                      ahead: Sequence[float]) -> Gains:
         if self.lookahead and len(ahead) != len(AHEAD_NAMES):
             raise ValueError(f"ImitationSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
-        features = imitation_features(state, np.array(command), np.array(ahead) if self.lookahead else None)
+        features = imitation_features(state, np.array(command), np.array(ahead) if self.lookahead else None,
+                                      self.ahead)
         return Gains.from_array(self.gains_for(features)[0])
 
     def __repr__(self) -> str:
-        ahead = ", looking ahead" if self.lookahead else ""
+        ahead = f", looking ahead at {len(self.ahead)} values" if self.lookahead else ""
         return (f"ImitationSchedule({len(self.forest.roots)} trees, best fixed {self.best}, shrink {self.shrink:g}"
                 f"{ahead})")
 
@@ -115,13 +137,16 @@ def save_imitation(policy: ImitationSchedule, path: Path, provenance: str = "") 
 
 def imitation_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ImitationSchedule:
     """The schedule of a file of :func:`save_imitation` (QFileError naming what is wrong with it)."""
-    checked_header(path, data, {"best", "shrink"}, names=(FEATURE_NAMES, LOOKAHEAD_FEATURES))
-    lookahead = tuple(data["feature_names"].tolist()) == LOOKAHEAD_FEATURES
+    names = tuple(data["feature_names"].tolist()) if "feature_names" in data else ()
+    ahead = names[len(FEATURE_NAMES):]
+    known = names[:len(FEATURE_NAMES)] == FEATURE_NAMES and all(n in AHEAD_NAMES for n in ahead) \
+        and len(set(ahead)) == len(ahead)
+    checked_header(path, data, {"best", "shrink"}, names=(names,) if known else (FEATURE_NAMES, LOOKAHEAD_FEATURES))
     best, shrink = data["best"], data["shrink"]
     low, high = gain_bounds()
     if best.shape != (3,) or shrink.shape != () or not np.all(np.isfinite(best)) or not np.isfinite(shrink):
         raise QFileError(f"{path}: inconsistent or non-finite best gains {best!r} / shrink {shrink!r}")
     if np.any(best < low) or np.any(best > high) or not 0.0 <= float(shrink) <= 1.0:
         raise QFileError(f"{path}: best gains outside the safe ranges or shrink outside [0, 1]")
-    forest = checked_forest(path, data, len(LOOKAHEAD_FEATURES if lookahead else FEATURE_NAMES), outputs=3)
-    return ImitationSchedule(forest, Gains.from_array(best.astype(float)), float(shrink), lookahead)
+    forest = checked_forest(path, data, len(names), outputs=3)
+    return ImitationSchedule(forest, Gains.from_array(best.astype(float)), float(shrink), ahead)

@@ -72,6 +72,13 @@ class Terrain:
         """Ground height at (x, y), m."""
         return max((b.surface_height(x, y) for b in self.blocks), default=0.0)
 
+    def friction(self, x: float, y: float, ground: float) -> float:
+        """The Coulomb friction the foot meets at (x, y): the topmost block's there, else ``ground`` (the ground
+        plane's, or a block that keeps the ground's)."""
+        top = max((b for b in self.blocks if b.x0 <= x <= b.x1 and b.y0 <= y <= b.y1),
+                  key=lambda b: b.surface_height(x, y), default=None)
+        return ground if top is None or top.friction is None else top.friction
+
 
 def patch(x0: float, x1: float, friction: float | None = None, stiffness: float | None = None,
           y0: float = -50.0, y1: float = 50.0) -> Block:

@@ -243,10 +243,10 @@ class Episode:
         return Tick(sim.time_ns, measured, self._pending, closed, self.command)
 
     def _ahead(self, measured: Observation) -> tuple[float, ...]:
-        """What lies ahead of a decision, from the command profile and the terrain (as a planner and a terrain
-        map would tell it) and the measured position."""
+        """What lies ahead of a decision, from the command profile and the terrain with its friction (as a planner
+        and a terrain map would tell it) and the measured position."""
         return lookahead(self.config.command, self.config.terrain, measured.time, measured.position[:2],
-                         self.operating_point)
+                         self.operating_point, self.config.robot.foot_friction)
 
     @property
     def operating_point(self) -> tuple[float, float]:

@@ -1,0 +1,164 @@
+"""A schedule over told context modes, and the coordinate search that learns its gains from episodes.
+
+Why: where a scenario's context is told (``hopper_core.task.lookahead``: a slippery patch ahead, a step in front),
+the gains that pay differ between a few modes of it (docs/learning.md, ground: k_foot 0 while a patch lies
+0.15-0.6 m ahead). A :class:`ModeSchedule` answers a few yes/no questions about what lies ahead (:class:`ModeTest`:
+is the least of these values below a threshold?) and plays one gain vector per combination of answers, a table of
+2^k rows; row 0 (every answer no) is what it plays told nothing.
+
+:func:`coordinate_search` learns the table by direct policy search on training episodes (common random numbers:
+every table is scored on the same episodes, so two tables' difference is paired): mode by mode, each candidate
+gain vector in place of the mode's row, keeping a change only when it raises the mean score by more than
+``margin`` (a guard against keeping noise: with ~200 episodes a fall on one more or less moves the mean by ~2).
+Nothing here imports PyBullet or ROS: the caller scores tables.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hopper_core.control.gains import Gains, gain_bounds
+from hopper_core.control.policy import GainsPolicy
+from hopper_core.learning.qfunction import QFileError, write_npz_atomically
+from hopper_core.task.lookahead import AHEAD_NAMES
+
+MODES_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ModeTest:
+    """Is the least of the lookahead values ``names`` below ``below``? (e.g. a friction drop ahead)"""
+
+    names: tuple[str, ...]
+    below: float
+
+    def __post_init__(self) -> None:
+        if not self.names or any(n not in AHEAD_NAMES for n in self.names):
+            raise ValueError(f"ModeTest: lookahead value names from {list(AHEAD_NAMES)} needed, got {self.names}")
+        if not np.isfinite(self.below):
+            raise ValueError(f"ModeTest: a finite threshold is needed, got {self.below!r}")
+
+    def answer(self, ahead: np.ndarray) -> np.ndarray:
+        """Per row of ``ahead`` (n, len(AHEAD_NAMES)), whether the test holds."""
+        columns = [AHEAD_NAMES.index(n) for n in self.names]
+        return np.atleast_2d(ahead)[:, columns].min(axis=1) < self.below
+
+
+SLIPPERY = -0.3
+"""The friction drop (coefficient below the ground's) that counts as a slippery patch (ground's patches: 0.8-0.9)."""
+PATCH_TESTS = (ModeTest(("friction_ahead_0m",), SLIPPERY),
+               ModeTest(("friction_ahead_0.15m", "friction_ahead_0.3m", "friction_ahead_0.6m"), SLIPPERY))
+"""Ground's modes: a slippery patch under the body; one 0.15-0.6 m ahead (four modes: clear, approaching, on it
+with more ahead, leaving it)."""
+
+
+def mode_index(tests: Sequence[ModeTest], ahead: np.ndarray) -> np.ndarray:
+    """The table row of each decision: test i's answer is bit i."""
+    answers = np.column_stack([t.answer(ahead) for t in tests])
+    return answers.astype(int) @ (1 << np.arange(len(tests)))
+
+
+class ModeSchedule(GainsPolicy):
+    """One gain vector per context mode (``table``: (2^len(tests), 3), within the safe ranges)."""
+
+    def __init__(self, tests: Sequence[ModeTest], table: np.ndarray) -> None:
+        table = np.asarray(table, dtype=float)
+        low, high = gain_bounds()
+        if table.shape != (1 << len(tests), 3) or not np.all(np.isfinite(table)):
+            raise ValueError(f"ModeSchedule: a finite ({1 << len(tests)}, 3) table is needed, got {table.shape}")
+        if np.any(table < low) or np.any(table > high):
+            raise ValueError("ModeSchedule: table gains outside the safe ranges")
+        self.tests, self.table = tuple(tests), table
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return Gains.from_array(self.table[0])
+
+    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
+                     ahead: Sequence[float]) -> Gains:
+        if len(ahead) != len(AHEAD_NAMES):
+            raise ValueError(f"ModeSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
+        return Gains.from_array(self.table[int(mode_index(self.tests, np.asarray(ahead, dtype=float))[0])])
+
+    def with_row(self, mode: int, gains: np.ndarray) -> ModeSchedule:
+        table = self.table.copy()
+        table[mode] = gains
+        return ModeSchedule(self.tests, table)
+
+    def __repr__(self) -> str:
+        rows = "; ".join(str(Gains.from_array(r)) for r in self.table)
+        return f"ModeSchedule({len(self.tests)} tests: {rows})"
+
+
+@dataclass(frozen=True)
+class SearchStep:
+    """One row tried: the mode, its gains, the mean score difference from the table it would replace, kept or not."""
+
+    mode: int
+    gains: tuple[float, float, float]
+    diff: float
+    kept: bool
+
+
+def coordinate_search(score: Callable[[ModeSchedule], np.ndarray], start: ModeSchedule,
+                      levels: Sequence[Sequence[float]], modes: Sequence[int] | None = None, passes: int = 2,
+                      margin: float = 2.0) -> tuple[ModeSchedule, list[SearchStep]]:
+    """Coordinate ascent on the table: ``passes`` sweeps over ``modes`` (default: all, in order) and, in each mode,
+    over the three gains, trying each of the gain's ``levels`` in the mode's row with the other two as they are.
+
+    ``score`` gives a table's scores on the training episodes (the same episodes every call, so differences are
+    paired). The best level replaces the row's value when it beats the current table by more than ``margin``
+    (score units, the mean of the paired differences); ``margin`` 2 is about one fall less in 200 episodes."""
+    if passes < 1 or margin < 0 or len(levels) != 3:
+        raise ValueError(f"coordinate_search: passes >= 1, margin >= 0 and levels for 3 gains needed, got {passes}, "
+                         f"{margin}, {len(levels)}")
+    table, steps = start, []
+    current = score(table)
+    for _ in range(passes):
+        for mode in range(len(table.table)) if modes is None else modes:
+            for axis, values in enumerate(levels):
+                rows = [row for row in (_with(table.table[mode], axis, v) for v in values)
+                        if not np.array_equal(row, table.table[mode])]
+                tried = [(row, score(table.with_row(mode, row))) for row in rows]
+                diffs = [float((s - current).mean()) for _, s in tried]
+                best = int(np.argmax(diffs)) if diffs else -1
+                steps += [SearchStep(mode, tuple(map(float, row)), d, i == best and d > margin)
+                          for i, ((row, _), d) in enumerate(zip(tried, diffs, strict=True))]
+                if diffs and diffs[best] > margin:
+                    table, current = table.with_row(mode, tried[best][0]), tried[best][1]
+    return table, steps
+
+
+def _with(row: np.ndarray, axis: int, value: float) -> np.ndarray:
+    changed = row.copy()
+    changed[axis] = value
+    return changed
+
+
+def save_modes(policy: ModeSchedule, path: Path, provenance: str = "") -> Path:
+    """Write the schedule as one .npz (atomically), read by ``hopper_core.learning.fqi.load_schedule``."""
+    return write_npz_atomically(Path(path), {
+        "version": np.array(MODES_VERSION), "kind": np.array("modes"), "table": policy.table,
+        "test_names": np.array(["|".join(t.names) for t in policy.tests]),
+        "test_below": np.array([t.below for t in policy.tests]), "provenance": np.array(provenance)})
+
+
+def modes_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ModeSchedule:
+    """The schedule of a file of :func:`save_modes` (QFileError naming what is wrong with it)."""
+    missing = {"version", "table", "test_names", "test_below"} - set(data)
+    if missing:
+        raise QFileError(f"{path}: not a mode schedule file (missing {', '.join(sorted(missing))})")
+    if data["version"].shape != () or int(data["version"]) != MODES_VERSION:
+        raise QFileError(f"{path}: mode schedule format {data['version']!r}, this code reads {MODES_VERSION}")
+    try:
+        if data["test_names"].shape != data["test_below"].shape or data["test_names"].ndim != 1:
+            raise ValueError("one threshold per test needed")
+        tests = [ModeTest(tuple(str(n).split("|")), float(b))
+                 for n, b in zip(data["test_names"], data["test_below"], strict=True)]
+        return ModeSchedule(tests, data["table"])
+    except (ValueError, TypeError) as exc:
+        raise QFileError(f"{path}: {exc}") from None
+

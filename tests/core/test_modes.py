@@ -1,0 +1,90 @@
+"""A schedule over told context modes: which row it plays, its file, and the coordinate search that fills it."""
+
+import numpy as np
+import pytest
+
+from hopper_core.control.gains import Gains
+from hopper_core.learning.fqi import load_schedule
+from hopper_core.learning.modes import PATCH_TESTS, ModeSchedule, ModeTest, coordinate_search, mode_index, save_modes
+from hopper_core.learning.qfunction import QFileError
+from hopper_core.task.lookahead import AHEAD_NAMES
+
+LEVELS = [(0.0, 0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)]
+
+
+def told(**values: float) -> np.ndarray:
+    ahead = np.zeros(len(AHEAD_NAMES))
+    for name, value in values.items():
+        ahead[AHEAD_NAMES.index(name.replace("_", ".").replace("friction.ahead.", "friction_ahead_"))] = value
+    return ahead
+
+
+def table_of(*rows: tuple[float, float, float]) -> np.ndarray:
+    return np.array(rows, dtype=float)
+
+
+def test_the_patch_tests_tell_clear_ground_a_patch_ahead_on_it_and_leaving_it_apart():
+    ahead = np.vstack([told(), told(friction_ahead_0_6m=-0.9), told(friction_ahead_0m=-0.9, friction_ahead_0_3m=-0.9),
+                       told(friction_ahead_0m=-0.9), told(friction_ahead_0_15m=-0.1)])
+    assert mode_index(PATCH_TESTS, ahead).tolist() == [0, 2, 3, 1, 0]  # a small drop is not a patch
+    schedule = ModeSchedule(PATCH_TESTS, table_of((0.1, 25, 0.3), (0.18, 25, 0.3), (0.0, 25, 0.3), (0.04, 10, 0.7)))
+    state = np.zeros(6)
+    assert schedule.choose_ahead(state, 3, (0.8, 0.0), ahead[1]) == Gains(0.0, 25.0, 0.3)
+    assert schedule.choose_ahead(state, 3, (0.8, 0.0), ahead[2]) == Gains(0.04, 10.0, 0.7)
+    assert schedule.choose_at(state, 3, (0.8, 0.0)) == Gains(0.1, 25.0, 0.3)  # told nothing: clear ground
+    with pytest.raises(ValueError, match="lookahead values expected"):
+        schedule.choose_ahead(state, 3, (0.8, 0.0), (0.0,) * 7)
+
+
+def test_bad_tests_and_tables_are_refused_naming_the_problem():
+    with pytest.raises(ValueError, match="lookahead value names"):
+        ModeTest(("friction_ahead_9m",), -0.3)
+    with pytest.raises(ValueError, match="finite threshold"):
+        ModeTest(("friction_ahead_0m",), float("nan"))
+    with pytest.raises(ValueError, match=r"\(4, 3\) table"):
+        ModeSchedule(PATCH_TESTS, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="safe ranges"):
+        ModeSchedule(PATCH_TESTS, np.tile([0.1, 500.0, 0.3], (4, 1)))
+
+
+def test_a_mode_schedule_file_plays_the_same_gains_and_bad_files_are_refused(tmp_path):
+    schedule = ModeSchedule(PATCH_TESTS, table_of((0.1, 25, 0.3), (0.18, 25, 0.3), (0.0, 25, 0.3), (0.04, 10, 0.7)))
+    again = load_schedule(save_modes(schedule, tmp_path / "modes.npz", provenance="a test"))
+    assert isinstance(again, ModeSchedule) and again.tests == schedule.tests
+    np.testing.assert_array_equal(again.table, schedule.table)
+    data = dict(np.load(tmp_path / "modes.npz"))
+    for change, message in (({"table": np.full((4, 3), np.nan)}, "finite"), ({"version": np.array(99)}, "format"),
+                            ({"test_names": np.array(["friction_ahead_0m|nope", "x"])}, "lookahead value names"),
+                            ({"test_below": np.array([-0.3])}, "one threshold per test")):
+        np.savez(tmp_path / "bad.npz", **{**data, **change})
+        with pytest.raises(QFileError, match=message):
+            load_schedule(tmp_path / "bad.npz")
+    np.savez(tmp_path / "bare.npz", kind=np.array("modes"), table=schedule.table)
+    with pytest.raises(QFileError, match="missing test_below, test_names, version"):
+        load_schedule(tmp_path / "bare.npz")
+
+
+def test_coordinate_search_finds_each_mode_s_best_levels_and_keeps_no_change_worth_less_than_the_margin():
+    """A score whose best table is known: each mode's row is scored by its distance from that mode's target, per
+    episode with paired noise; mode 1's target differs from the start by a hair (below the margin)."""
+    target = table_of((0.1, 25, 0.3), (0.1, 10, 0.3), (0.0, 10, 0.7), (0.18, 45, 0.05))
+    weights = np.array([10_000.0, 1.0, 100.0])
+    noise = np.random.default_rng(0).normal(0.0, 5.0, 200)
+    calls = []
+
+    def score(schedule: ModeSchedule) -> np.ndarray:
+        calls.append(schedule.table.copy())
+        cost = (((schedule.table - target) ** 2 * weights).sum(axis=1) * [1.0, 0.001, 1.0, 1.0]).sum()
+        return 400.0 - cost + noise
+
+    start = ModeSchedule(PATCH_TESTS, np.tile([0.1, 25.0, 0.3], (4, 1)))
+    found, steps = coordinate_search(score, start, LEVELS, margin=2.0)
+    expected = target.copy()
+    expected[1] = start.table[1]  # kp_att 10 is worth 0.225 in mode 1: less than the margin
+    np.testing.assert_array_equal(found.table, expected)
+    kept = [s for s in steps if s.kept]
+    assert {s.mode for s in kept} == {2, 3} and all(s.diff > 2.0 for s in kept)
+    assert len(calls) == 1 + len(steps)  # the start, then each row tried once
+    assert all(not s.kept for s in steps if s.mode in (0, 1))
+    with pytest.raises(ValueError, match="levels for 3 gains"):
+        coordinate_search(score, start, LEVELS[:2])
