@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear headroom learn imitate adapt lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom learn imitate modes adapt lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -58,6 +58,12 @@ learn: $(STAMP)
 IMITATE_SCENARIOS ?= terrain
 imitate: $(STAMP)
 	$(VENV)/bin/hopper learn --learner imitation --scenarios $(IMITATE_SCENARIOS) --out results/scenarios \
+		--save-schedules ros_ws/src/hopper_bringup/hopper_bringup/schedules
+
+# Gains per told context mode (ground: a slippery patch under the body or ahead, a fast command), searched on each
+# of 5 seeds' training episodes: its entries of learning.json and the ground schedule shipped for policy:=schedule.
+modes: $(STAMP)
+	$(VENV)/bin/hopper learn --learner modes --scenarios ground --out results/scenarios \
 		--save-schedules ros_ws/src/hopper_bringup/hopper_bringup/schedules
 
 # Retuning under wear by GP-UCB over episodes, against the unchanged gains and the best retune: results/adaptation/.

@@ -5,7 +5,16 @@ import pytest
 
 from hopper_core.control.gains import Gains
 from hopper_core.learning.fqi import load_schedule
-from hopper_core.learning.modes import PATCH_TESTS, ModeSchedule, ModeTest, coordinate_search, mode_index, save_modes
+from hopper_core.learning.modes import (
+    PATCH_SPEED_TESTS,
+    PATCH_TESTS,
+    ModeSchedule,
+    ModeTest,
+    coordinate_search,
+    mode_index,
+    save_modes,
+    told_values,
+)
 from hopper_core.learning.qfunction import QFileError
 from hopper_core.task.lookahead import AHEAD_NAMES
 
@@ -26,7 +35,10 @@ def table_of(*rows: tuple[float, float, float]) -> np.ndarray:
 def test_the_patch_tests_tell_clear_ground_a_patch_ahead_on_it_and_leaving_it_apart():
     ahead = np.vstack([told(), told(friction_ahead_0_6m=-0.9), told(friction_ahead_0m=-0.9, friction_ahead_0_3m=-0.9),
                        told(friction_ahead_0m=-0.9), told(friction_ahead_0_15m=-0.1)])
-    assert mode_index(PATCH_TESTS, ahead).tolist() == [0, 2, 3, 1, 0]  # a small drop is not a patch
+    slow, fast = told_values(np.tile([0.7, 0.0], (5, 1)), ahead), told_values(np.tile([0.0, 1.1], (5, 1)), ahead)
+    assert mode_index(PATCH_TESTS, slow).tolist() == [0, 2, 3, 1, 0]  # a small drop is not a patch
+    assert mode_index(PATCH_SPEED_TESTS, slow).tolist() == [0, 2, 3, 1, 0]
+    assert mode_index(PATCH_SPEED_TESTS, fast).tolist() == [4, 6, 7, 5, 4]  # 1.1 m/s along y is fast
     schedule = ModeSchedule(PATCH_TESTS, table_of((0.1, 25, 0.3), (0.18, 25, 0.3), (0.0, 25, 0.3), (0.04, 10, 0.7)))
     state = np.zeros(6)
     assert schedule.choose_ahead(state, 3, (0.8, 0.0), ahead[1]) == Gains(0.0, 25.0, 0.3)
@@ -37,7 +49,7 @@ def test_the_patch_tests_tell_clear_ground_a_patch_ahead_on_it_and_leaving_it_ap
 
 
 def test_bad_tests_and_tables_are_refused_naming_the_problem():
-    with pytest.raises(ValueError, match="lookahead value names"):
+    with pytest.raises(ValueError, match="value names from"):
         ModeTest(("friction_ahead_9m",), -0.3)
     with pytest.raises(ValueError, match="finite threshold"):
         ModeTest(("friction_ahead_0m",), float("nan"))
@@ -48,19 +60,21 @@ def test_bad_tests_and_tables_are_refused_naming_the_problem():
 
 
 def test_a_mode_schedule_file_plays_the_same_gains_and_bad_files_are_refused(tmp_path):
-    schedule = ModeSchedule(PATCH_TESTS, table_of((0.1, 25, 0.3), (0.18, 25, 0.3), (0.0, 25, 0.3), (0.04, 10, 0.7)))
+    schedule = ModeSchedule(PATCH_SPEED_TESTS, np.vstack([
+        table_of((0.1, 25, 0.3), (0.18, 25, 0.3), (0.0, 25, 0.3), (0.04, 10, 0.7))] * 2))
     again = load_schedule(save_modes(schedule, tmp_path / "modes.npz", provenance="a test"))
     assert isinstance(again, ModeSchedule) and again.tests == schedule.tests
     np.testing.assert_array_equal(again.table, schedule.table)
+    assert again.choose_at(np.zeros(6), 1, (1.2, 0.0)) == Gains(0.1, 25.0, 0.3)
     data = dict(np.load(tmp_path / "modes.npz"))
-    for change, message in (({"table": np.full((4, 3), np.nan)}, "finite"), ({"version": np.array(99)}, "format"),
-                            ({"test_names": np.array(["friction_ahead_0m|nope", "x"])}, "lookahead value names"),
-                            ({"test_below": np.array([-0.3])}, "one threshold per test")):
+    for change, message in (({"table": np.full((8, 3), np.nan)}, "finite"), ({"version": np.array(99)}, "format"),
+                            ({"test_names": np.array(["friction_ahead_0m|nope", "x", "y"])}, "value names from"),
+                            ({"test_above": np.array([True])}, "one threshold and direction per test")):
         np.savez(tmp_path / "bad.npz", **{**data, **change})
         with pytest.raises(QFileError, match=message):
             load_schedule(tmp_path / "bad.npz")
     np.savez(tmp_path / "bare.npz", kind=np.array("modes"), table=schedule.table)
-    with pytest.raises(QFileError, match="missing test_below, test_names, version"):
+    with pytest.raises(QFileError, match="missing test_above, test_names, test_threshold, version"):
         load_schedule(tmp_path / "bare.npz")
 
 

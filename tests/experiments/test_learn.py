@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from hopper_core.control.gains import HAND_TUNED
+from hopper_core.control.gains import HAND_TUNED, Gains
 from hopper_core.learning.fqi import load_schedule
 from hopper_experiments.learn import LearnConfig, run
 
@@ -66,6 +66,28 @@ def test_a_quick_imitation_run_adds_its_learner_keeps_the_other_and_reuses_the_o
     assert again["scenarios"]["speed"]["learners"]["imitation"]["per_seed_diff"] == [pytest.approx(0.0, abs=1e-6)]
 
 
+def test_a_quick_mode_schedule_run_writes_its_learner_and_the_schedule_the_node_loads(tmp_path):
+    from hopper_core.learning.modes import ModeSchedule
+    from hopper_experiments.modes import ModesConfig
+
+    best = Gains(0.1, 25.0, 0.3)
+    headroom = tmp_path / "headroom.json"
+    headroom.write_text(json.dumps({"scenarios": {"ground": {"best_fixed_gains": best.as_dict(),
+                                                             "diff_oracle_per_bound_vs_best_fixed": 10.0,
+                                                             "n_heldout": 4, "n_oracle": 2}}}))
+    config = ModesConfig.quick()
+    summary = run(config, headroom, tmp_path / "out", workers=2, schedules=tmp_path / "schedules")
+    r = summary["scenarios"]["ground"]["learners"]["modes"]
+    assert summary["modes"]["n_seeds"] == 1 and r["training_episodes"] == 3 + 2
+    assert r["captured_fraction"] == r["diff_vs_best_fixed"] / 10.0
+    choice = r["per_seed_choice"][0]
+    # the start, then k_foot 0 in each of the four modes (the other levels are the start's): 5 tables of 3 episodes
+    assert choice["tables_tried"] == 5 and choice["episode_runs"] == 5 * 3 + 2 * 2
+    schedule = load_schedule(tmp_path / "schedules" / "ground-modes.npz")
+    assert isinstance(schedule, ModeSchedule)
+    assert schedule.table.tolist() == (choice["table"] if choice["kept"] else [best.as_array().tolist()] * 4)
+
+
 def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
     from hopper_experiments.learn import main
 
@@ -74,7 +96,9 @@ def test_an_unknown_scenario_or_learner_is_a_usage_error_naming_it(capsys):
                           (["--seeds", "0"], "--seeds must be >= 1"),
                           (["--first-seed", "-1"], "--first-seed must be 0 or more, not -1"),
                           (["--learner", "imitation", "--oracle-episodes", "0"], "--oracle-episodes must be >= 1"),
-                          (["--oracle-episodes", "200"], "--oracle-episodes is an option of --learner imitation")]:
+                          (["--oracle-episodes", "200"], "--oracle-episodes is an option of --learner imitation"),
+                          (["--learner", "modes", "--scenarios", "speed"],
+                           "unknown scenario with told modes 'speed'; choose from ground")]:
         with pytest.raises(SystemExit) as stop:
             main(argv)
         assert stop.value.code == 2 and message in capsys.readouterr().err

@@ -17,6 +17,7 @@ from hopper_core.control.gains import HAND_TUNED, Gains, gain_bounds
 from hopper_core.control.policy import GainsPolicy, RandomGainsPolicy
 from hopper_core.learning.fqi import load_schedule
 from hopper_core.learning.imitation import ImitationSchedule, fit_imitation, imitation_features, save_imitation
+from hopper_core.learning.modes import PATCH_SPEED_TESTS, ModeSchedule, save_modes
 from hopper_core.task.episode import run_episode
 from hopper_core.task.lookahead import AHEAD_NAMES
 from hopper_core.task.scenarios import DEMO, SCENARIOS, Scenario
@@ -194,6 +195,23 @@ def test_a_schedule_that_looks_ahead_reads_it_on_the_graph_as_in_process(tmp_pat
     played = [b.gains for b in bounds if b.bound > 0 or b.done]
     assert played == [r.gains for r in reference.bounds]
     assert played != [r.gains for r in blind.bounds]  # told nothing ahead, it would have played other gains
+
+
+def test_a_mode_schedule_told_the_patches_ahead_plays_its_modes_on_the_graph_as_in_process(tmp_path):
+    """A schedule over ground's told modes (a slippery patch under the body or ahead, a fast command), one gain
+    vector per mode: through ``policy:=schedule`` the graph plays the in-process gains on a ground episode, and
+    they change as the patches come (the friction ahead reaches the scheduler on /hopper/bound)."""
+    rows = [(0.1, 25.0, 0.3), (0.1, 25.0, 0.7), (0.0, 25.0, 0.3), (0.0, 25.0, 0.05)]
+    table = np.array(rows + [(g[0], 45.0, g[2]) for g in rows])  # fast: kp_att 45
+    schedule = save_modes(ModeSchedule(PATCH_SPEED_TESTS, table), tmp_path / "ground-modes.npz")
+    index = 2  # slow; patches under the body and ahead
+    bounds = scheduled_bounds("ground", index, schedule)
+    ic, config = SCENARIOS["ground"].episode("heldout", index)
+    reference = run_episode(ic, load_schedule(schedule), config, record=False, episode=0)
+    played = [b.gains for b in bounds if b.bound > 0 or b.done]
+    assert played == [r.gains for r in reference.bounds]
+    assert len(set(played)) == 4  # the four slow modes: clear, leaving a patch, approaching one, on one
+    assert sum(b.reward for b in bounds) == pytest.approx(reference.total_reward, abs=1e-9)
 
 
 def test_the_shipped_imitation_schedule_moves_the_gains_on_the_graph_as_in_process():

@@ -31,6 +31,7 @@ from hopper_experiments.stats import bootstrap_ci
 
 if TYPE_CHECKING:
     from hopper_experiments.imitation import ImitationConfig
+    from hopper_experiments.modes import ModesConfig
 
 
 @dataclass(frozen=True)
@@ -139,25 +140,29 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
         "per_seed_choice": chosen}}}
 
 
-LEARNERS = ("tree_fqi", "imitation")
+LEARNERS = ("tree_fqi", "imitation", "modes")
 
 
 def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, schedules: Path | None = None,
         cache: Path | None = None) -> dict[str, Any]:
     """Measure one learner (tree FQI for a :class:`LearnConfig`, the oracle's imitation for an
-    ``ImitationConfig``) on its scenarios; its entries of ``learning.json`` are replaced, the other learner's kept.
-    The file is written after each scenario: a stopped run keeps what it measured."""
-    from hopper_experiments import imitation
+    ``ImitationConfig``, the told modes' schedule for a ``ModesConfig``) on its scenarios; its entries of
+    ``learning.json`` are replaced, the other learners' kept. The file is written after each scenario: a stopped
+    run keeps what it measured."""
+    from hopper_experiments import imitation, modes
 
     start = time.perf_counter()
     headroom = json.loads(headroom_path.read_text())["scenarios"]
-    learner = "imitation" if isinstance(config, imitation.ImitationConfig) else "tree_fqi"
+    learner = ("imitation" if isinstance(config, imitation.ImitationConfig)
+               else "modes" if isinstance(config, modes.ModesConfig) else "tree_fqi")
     path = out_dir / "learning.json"
     summary = json.loads(path.read_text()) if path.is_file() else {"scenarios": {}}
     out_dir.mkdir(parents=True, exist_ok=True)
     for name in config.scenarios:
         if learner == "imitation":
             r = imitation.measure(name, headroom[name], config, workers, cache, schedules)
+        elif learner == "modes":
+            r = modes.measure(name, headroom[name], config, workers, schedules)
         else:
             r = measure(name, headroom[name], config, workers, schedules)["learners"]["tree_fqi"]
         summary["scenarios"].setdefault(name, {"learners": {}})["learners"][learner] = r
@@ -168,8 +173,8 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
         about = {"n_seeds": len(config.seeds), "wall_s": round(time.perf_counter() - start, 1),
                  "config": replace(config).__dict__ | {"scenarios": list(config.scenarios),
                                                        "seeds": list(config.seeds)}}
-        if learner == "imitation":
-            summary["imitation"] = about
+        if learner != "tree_fqi":
+            summary[learner] = about
         else:
             summary.update(about)
         tmp = path.with_suffix(".tmp")  # whole or not at all: the file holds both learners' results
@@ -178,15 +183,19 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
     return summary
 
 
-def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace) -> LearnConfig | ImitationConfig:
+def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace
+              ) -> LearnConfig | ImitationConfig | ModesConfig:
     """The learner's default or ``--quick`` config with the command line's scenarios, seeds and oracle episodes;
     a bad value exits with a usage error (code 2) naming it."""
     from hopper_experiments.imitation import ImitationConfig
+    from hopper_experiments.modes import MODE_TESTS, ModesConfig
 
-    kind = ImitationConfig if args.learner == "imitation" else LearnConfig
+    kind = {"imitation": ImitationConfig, "modes": ModesConfig}.get(args.learner, LearnConfig)
     config = kind.quick() if args.quick else kind()
     if args.scenarios:
-        config = replace(config, scenarios=known_names(parser, args.scenarios, SCENARIOS, "scenario"))
+        modes = args.learner == "modes"
+        scenarios, what = (MODE_TESTS, "scenario with told modes") if modes else (SCENARIOS, "scenario")
+        config = replace(config, scenarios=known_names(parser, args.scenarios, scenarios, what))
     if args.first_seed < 0:
         parser.error(f"--first-seed must be 0 or more, not {args.first_seed}")
     n_seeds = at_least_one(parser, "--seeds", args.seeds)
@@ -205,7 +214,8 @@ def parser_of() -> argparse.ArgumentParser:
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
     parser.add_argument("--learner", choices=LEARNERS, default="tree_fqi",
-                        help="tree_fqi (from exploration episodes) or imitation (of the per-bound oracle)")
+                        help="tree_fqi (from exploration episodes), imitation (of the per-bound oracle) or modes "
+                        "(gains per told context mode, searched on training episodes)")
     parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="K",

@@ -4,7 +4,8 @@ Why: where a scenario's context is told (``hopper_core.task.lookahead``: a slipp
 the gains that pay differ between a few modes of it (docs/learning.md, ground: k_foot 0 while a patch lies
 0.15-0.6 m ahead). A :class:`ModeSchedule` answers a few yes/no questions about what lies ahead (:class:`ModeTest`:
 is the least of these values below a threshold?) and plays one gain vector per combination of answers, a table of
-2^k rows; row 0 (every answer no) is what it plays told nothing.
+2^k rows; row 0 (every answer no) is what it plays told nothing. A test may ask about the speed command too
+(``command_speed``, m/s: on ground, falls on the patches come three times as often at 1-1.2 m/s as at 0.6-0.8).
 
 :func:`coordinate_search` learns the table by direct policy search on training episodes (common random numbers:
 every table is scored on the same episodes, so two tables' difference is paired): mode by mode, each candidate
@@ -27,38 +28,52 @@ from hopper_core.learning.qfunction import QFileError, write_npz_atomically
 from hopper_core.task.lookahead import AHEAD_NAMES
 
 MODES_VERSION = 1
+TOLD_NAMES = ("command_speed", *AHEAD_NAMES)
+"""What a test may ask about: the speed command's magnitude (m/s), then the lookahead's values."""
 
 
 @dataclass(frozen=True)
 class ModeTest:
-    """Is the least of the lookahead values ``names`` below ``below``? (e.g. a friction drop ahead)"""
+    """Is the least of the told values ``names`` below ``threshold`` (e.g. a friction drop ahead)? With ``above``:
+    is the greatest above it (e.g. a fast command)?"""
 
     names: tuple[str, ...]
-    below: float
+    threshold: float
+    above: bool = False
 
     def __post_init__(self) -> None:
-        if not self.names or any(n not in AHEAD_NAMES for n in self.names):
-            raise ValueError(f"ModeTest: lookahead value names from {list(AHEAD_NAMES)} needed, got {self.names}")
-        if not np.isfinite(self.below):
-            raise ValueError(f"ModeTest: a finite threshold is needed, got {self.below!r}")
+        if not self.names or any(n not in TOLD_NAMES for n in self.names):
+            raise ValueError(f"ModeTest: value names from {list(TOLD_NAMES)} needed, got {self.names}")
+        if not np.isfinite(self.threshold):
+            raise ValueError(f"ModeTest: a finite threshold is needed, got {self.threshold!r}")
 
-    def answer(self, ahead: np.ndarray) -> np.ndarray:
-        """Per row of ``ahead`` (n, len(AHEAD_NAMES)), whether the test holds."""
-        columns = [AHEAD_NAMES.index(n) for n in self.names]
-        return np.atleast_2d(ahead)[:, columns].min(axis=1) < self.below
+    def answer(self, told: np.ndarray) -> np.ndarray:
+        """Per row of ``told`` (n, len(TOLD_NAMES)), whether the test holds."""
+        values = np.atleast_2d(told)[:, [TOLD_NAMES.index(n) for n in self.names]]
+        return values.max(axis=1) > self.threshold if self.above else values.min(axis=1) < self.threshold
+
+
+def told_values(command: Sequence[float] | np.ndarray, ahead: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The :data:`TOLD_NAMES` values of decisions from their speed commands (n, 2) and lookahead values."""
+    command, ahead = np.atleast_2d(np.asarray(command, dtype=float)), np.atleast_2d(np.asarray(ahead, dtype=float))
+    return np.column_stack([np.hypot(command[:, 0], command[:, 1]), ahead])
 
 
 SLIPPERY = -0.3
 """The friction drop (coefficient below the ground's) that counts as a slippery patch (ground's patches: 0.8-0.9)."""
 PATCH_TESTS = (ModeTest(("friction_ahead_0m",), SLIPPERY),
                ModeTest(("friction_ahead_0.15m", "friction_ahead_0.3m", "friction_ahead_0.6m"), SLIPPERY))
-"""Ground's modes: a slippery patch under the body; one 0.15-0.6 m ahead (four modes: clear, approaching, on it
-with more ahead, leaving it)."""
+"""A slippery patch under the body; one 0.15-0.6 m ahead (four modes: clear, leaving it, approaching it, on it
+with more ahead)."""
+FAST = 0.9
+"""m/s: the middle of ground's commanded speeds (0.6-1.2 m/s)."""
+PATCH_SPEED_TESTS = (*PATCH_TESTS, ModeTest(("command_speed",), FAST, above=True))
+"""Ground's modes: :data:`PATCH_TESTS`, each at a slow or a fast command (eight modes)."""
 
 
-def mode_index(tests: Sequence[ModeTest], ahead: np.ndarray) -> np.ndarray:
-    """The table row of each decision: test i's answer is bit i."""
-    answers = np.column_stack([t.answer(ahead) for t in tests])
+def mode_index(tests: Sequence[ModeTest], told: np.ndarray) -> np.ndarray:
+    """The table row of each decision (``told``: (n, len(TOLD_NAMES))): test i's answer is bit i."""
+    answers = np.column_stack([t.answer(told) for t in tests])
     return answers.astype(int) @ (1 << np.arange(len(tests)))
 
 
@@ -77,11 +92,14 @@ class ModeSchedule(GainsPolicy):
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         return Gains.from_array(self.table[0])
 
+    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
+        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
+
     def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
                      ahead: Sequence[float]) -> Gains:
         if len(ahead) != len(AHEAD_NAMES):
             raise ValueError(f"ModeSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
-        return Gains.from_array(self.table[int(mode_index(self.tests, np.asarray(ahead, dtype=float))[0])])
+        return Gains.from_array(self.table[int(mode_index(self.tests, told_values(command, ahead))[0])])
 
     def with_row(self, mode: int, gains: np.ndarray) -> ModeSchedule:
         table = self.table.copy()
@@ -143,21 +161,23 @@ def save_modes(policy: ModeSchedule, path: Path, provenance: str = "") -> Path:
     return write_npz_atomically(Path(path), {
         "version": np.array(MODES_VERSION), "kind": np.array("modes"), "table": policy.table,
         "test_names": np.array(["|".join(t.names) for t in policy.tests]),
-        "test_below": np.array([t.below for t in policy.tests]), "provenance": np.array(provenance)})
+        "test_threshold": np.array([t.threshold for t in policy.tests]),
+        "test_above": np.array([t.above for t in policy.tests]), "provenance": np.array(provenance)})
 
 
 def modes_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ModeSchedule:
     """The schedule of a file of :func:`save_modes` (QFileError naming what is wrong with it)."""
-    missing = {"version", "table", "test_names", "test_below"} - set(data)
+    missing = {"version", "table", "test_names", "test_threshold", "test_above"} - set(data)
     if missing:
         raise QFileError(f"{path}: not a mode schedule file (missing {', '.join(sorted(missing))})")
     if data["version"].shape != () or int(data["version"]) != MODES_VERSION:
         raise QFileError(f"{path}: mode schedule format {data['version']!r}, this code reads {MODES_VERSION}")
     try:
-        if data["test_names"].shape != data["test_below"].shape or data["test_names"].ndim != 1:
-            raise ValueError("one threshold per test needed")
-        tests = [ModeTest(tuple(str(n).split("|")), float(b))
-                 for n, b in zip(data["test_names"], data["test_below"], strict=True)]
+        shapes = {data[k].shape for k in ("test_names", "test_threshold", "test_above")}
+        if len(shapes) != 1 or data["test_names"].ndim != 1:
+            raise ValueError("one threshold and direction per test needed")
+        tests = [ModeTest(tuple(str(n).split("|")), float(t), bool(a)) for n, t, a in
+                 zip(data["test_names"], data["test_threshold"], data["test_above"], strict=True)]
         return ModeSchedule(tests, data["table"])
     except (ValueError, TypeError) as exc:
         raise QFileError(f"{path}: {exc}") from None
