@@ -67,6 +67,29 @@ def imitation_table() -> str:
     return "\n".join(rows)
 
 
+def modes_table() -> str:
+    """The mode schedule's rows (``hopper learn --learner modes``), like for like against the oracle on all 300."""
+    learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
+    rows = ["| scenario | told modes | best fixed (falls of 300) | mode schedule (falls per seed) "
+            "| minus best fixed, paired | oracle's gap on all 300 | captured, like for like | per seed "
+            "| kept on validation | budget, episodes (runs in simulation) | wall time, min |",
+            "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
+    for name, r in learning["scenarios"].items():
+        if "modes" not in r["learners"]:
+            continue
+        f = r["learners"]["modes"]
+        whole = oracle_gap_all(name)
+        rows.append(f"| {name} | {1 << len(f['tests'])} | {f['atr_best_fixed']:.1f} ({f['falls_best_fixed']}) "
+                    f"| {f['atr']:.1f} ({f['falls']:.1f}) "
+                    f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
+                    f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {'n/a' if whole is None else format(whole, '.1f')} "
+                    f"| {number(None if whole is None else f['diff_vs_best_fixed'] / whole)} "
+                    f"| {', '.join(f'{d:+.1f}' for d in f['per_seed_diff'])} "
+                    f"| {sum(c['kept'] for c in f['per_seed_choice'])} of {f['n_seeds']} "
+                    f"| {f['training_episodes']} ({f['episode_runs']}) | {f['wall_s'] / 60:.1f} |")
+    return "\n".join(rows)
+
+
 def number(value: float | None) -> str:
     """A figure of a table, "n/a" where it does not exist (None in the JSON)."""
     return "n/a" if value is None else f"{value:.2f}"
@@ -102,5 +125,7 @@ if __name__ == "__main__":
     print(learning_table())
     print()
     print(imitation_table())
+    print()
+    print(modes_table())
     print()
     print(adaptation_table())
