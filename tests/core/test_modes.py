@@ -23,8 +23,9 @@ LEVELS = [(0.0, 0.04, 0.1, 0.18), (10.0, 25.0, 45.0), (0.05, 0.3, 0.7)]
 
 def told(**values: float) -> np.ndarray:
     ahead = np.zeros(len(AHEAD_NAMES))
-    for name, value in values.items():
-        ahead[AHEAD_NAMES.index(name.replace("_", ".").replace("friction.ahead.", "friction_ahead_"))] = value
+    for name, value in values.items():  # friction_ahead_0_6m: friction_ahead_0.6m
+        kind, distance = name.split("_ahead_")
+        ahead[AHEAD_NAMES.index(f"{kind}_ahead_{distance.replace('_', '.')}")] = value
     return ahead
 
 
@@ -35,7 +36,8 @@ def table_of(*rows: tuple[float, float, float]) -> np.ndarray:
 def test_the_patch_tests_tell_clear_ground_a_patch_ahead_on_it_and_leaving_it_apart():
     ahead = np.vstack([told(), told(friction_ahead_0_6m=-0.9), told(friction_ahead_0m=-0.9, friction_ahead_0_3m=-0.9),
                        told(friction_ahead_0m=-0.9), told(friction_ahead_0_15m=-0.1)])
-    slow, fast = told_values(np.tile([0.7, 0.0], (5, 1)), ahead), told_values(np.tile([0.0, 1.1], (5, 1)), ahead)
+    states = np.zeros((5, 6))
+    slow, fast = (told_values(states, np.tile(command, (5, 1)), ahead) for command in ([0.7, 0.0], [0.0, 1.1]))
     assert mode_index(PATCH_TESTS, slow).tolist() == [0, 2, 3, 1, 0]  # a small drop is not a patch
     assert mode_index(PATCH_SPEED_TESTS, slow).tolist() == [0, 2, 3, 1, 0]
     assert mode_index(PATCH_SPEED_TESTS, fast).tolist() == [4, 6, 7, 5, 4]  # 1.1 m/s along y is fast
@@ -46,6 +48,22 @@ def test_the_patch_tests_tell_clear_ground_a_patch_ahead_on_it_and_leaving_it_ap
     assert schedule.choose_at(state, 3, (0.8, 0.0)) == Gains(0.1, 25.0, 0.3)  # told nothing: clear ground
     with pytest.raises(ValueError, match="lookahead values expected"):
         schedule.choose_ahead(state, 3, (0.8, 0.0), (0.0,) * 7)
+
+
+def test_tests_may_ask_about_the_state_and_the_steps_ahead():
+    from hopper_core.learning.modes import STEP_TESTS
+
+    ahead = np.vstack([told(), told(ground_ahead_0_3m=0.04), told(ground_ahead_0_6m=-0.03),
+                       told(ground_ahead_0_15m=0.03, ground_ahead_0_6m=-0.03), told(ground_ahead_0_15m=0.003)])
+    states = np.zeros((5, 6))
+    assert mode_index(STEP_TESTS, told_values(states, np.zeros((5, 2)), ahead)).tolist() == [0, 1, 2, 3, 0]
+    slowing = ModeTest(("speed_error_x",), -0.07)
+    states[:, 0] = [0.0, -0.1, 0.5, -0.2, 0.6]  # forward speed against a command of 0.5 m/s
+    answers = mode_index((slowing,), told_values(states, np.tile([0.5, 0.0], (5, 1)), ahead))
+    assert answers.tolist() == [1, 1, 0, 1, 0]
+    schedule = ModeSchedule((slowing,), table_of((0.1, 25, 0.3), (0.0, 10, 0.3)))
+    assert schedule.choose_at(states[1], 2, (0.5, 0.0)) == Gains(0.0, 10.0, 0.3)
+    assert schedule.choose(states[2], 2) == Gains(0.1, 25.0, 0.3)  # told no command, 0.5 m/s is no slowing
 
 
 def test_bad_tests_and_tables_are_refused_naming_the_problem():

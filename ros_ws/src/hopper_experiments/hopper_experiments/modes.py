@@ -1,8 +1,8 @@
 """A schedule over told context modes, searched on training episodes (``hopper learn --learner modes``; issue 13).
 
 Per scenario and training seed: a :class:`~hopper_core.learning.modes.ModeSchedule` over the scenario's told modes
-(:data:`MODE_TESTS`; ground: a slippery patch under the body, one 0.15-0.6 m ahead: four modes) starts from the best fixed gains
-of ``results/scenarios/headroom.json`` in every mode, and
+(:data:`MODE_TESTS`; ground: a slippery patch under the body, one 0.15-0.6 m ahead; terrain: a step up ahead, one
+down; four modes each) starts from the best fixed gains of ``results/scenarios/headroom.json`` in every mode, and
 :func:`~hopper_core.learning.modes.coordinate_search` fills its table on ``train_episodes`` training-split episodes
 (each table tried on the same episodes). Its ``validation_episodes`` further training episodes then check it against
 the best fixed gains (paired): a table that does not beat them there is dropped for the best fixed gains (the guard
@@ -22,12 +22,19 @@ import numpy as np
 
 from hopper_core.control.gains import Gains
 from hopper_core.control.policy import FixedGainsPolicy, GainsPolicy
-from hopper_core.learning.modes import PATCH_TESTS, ModeSchedule, ModeTest, coordinate_search, save_modes
+from hopper_core.learning.modes import (
+    PATCH_TESTS,
+    STEP_TESTS,
+    ModeSchedule,
+    ModeTest,
+    coordinate_search,
+    save_modes,
+)
 from hopper_core.task.evaluation import run_jobs
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_experiments.learn import against_headroom, episodes
 
-MODE_TESTS: dict[str, tuple[ModeTest, ...]] = {"ground": PATCH_TESTS}
+MODE_TESTS: dict[str, tuple[ModeTest, ...]] = {"ground": PATCH_TESTS, "terrain": STEP_TESTS}
 """The told modes of each scenario this learner runs on."""
 
 

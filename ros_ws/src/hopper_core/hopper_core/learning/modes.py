@@ -4,8 +4,9 @@ Why: where a scenario's context is told (``hopper_core.task.lookahead``: a slipp
 the gains that pay differ between a few modes of it (docs/learning.md, ground: k_foot 0 while a patch lies
 0.15-0.6 m ahead). A :class:`ModeSchedule` answers a few yes/no questions about what lies ahead (:class:`ModeTest`:
 is the least of these values below a threshold?) and plays one gain vector per combination of answers, a table of
-2^k rows; row 0 (every answer no) is what it plays told nothing. A test may ask about the speed command too
-(``command_speed``, m/s: on ground, falls on the patches come three times as often at 1-1.2 m/s as at 0.6-0.8).
+2^k rows; row 0 (every answer no) is what it plays told nothing. A test may ask about what the scheduler measures
+at the liftoff too (FQI's features: the speed error, the command's speed, the attitude; on ground, falls on the
+patches come three times as often at 1-1.2 m/s as at 0.6-0.8).
 
 :func:`coordinate_search` learns the table by direct policy search on training episodes (common random numbers:
 every table is scored on the same episodes, so two tables' difference is paired): mode by mode, each candidate
@@ -24,12 +25,14 @@ import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
 from hopper_core.control.policy import GainsPolicy
+from hopper_core.learning.fqi import FEATURE_NAMES, decision_features
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
 from hopper_core.task.lookahead import AHEAD_NAMES
 
 MODES_VERSION = 1
-TOLD_NAMES = ("command_speed", *AHEAD_NAMES)
-"""What a test may ask about: the speed command's magnitude (m/s), then the lookahead's values."""
+TOLD_NAMES = (*FEATURE_NAMES, *AHEAD_NAMES)
+"""What a test may ask about: FQI's features of the decision (the speed error, the command's speed, the attitude),
+then the lookahead's values."""
 
 
 @dataclass(frozen=True)
@@ -53,10 +56,12 @@ class ModeTest:
         return values.max(axis=1) > self.threshold if self.above else values.min(axis=1) < self.threshold
 
 
-def told_values(command: Sequence[float] | np.ndarray, ahead: Sequence[float] | np.ndarray) -> np.ndarray:
-    """The :data:`TOLD_NAMES` values of decisions from their speed commands (n, 2) and lookahead values."""
-    command, ahead = np.atleast_2d(np.asarray(command, dtype=float)), np.atleast_2d(np.asarray(ahead, dtype=float))
-    return np.column_stack([np.hypot(command[:, 0], command[:, 1]), ahead])
+def told_values(states: np.ndarray, commands: Sequence[float] | np.ndarray,
+                ahead: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The :data:`TOLD_NAMES` values of decisions from their 6-D states (n, 6), speed commands (n, 2) and
+    lookahead values (n, len(AHEAD_NAMES))."""
+    features = decision_features(np.asarray(states, dtype=float), np.asarray(commands, dtype=float))
+    return np.column_stack([features, np.atleast_2d(np.asarray(ahead, dtype=float))])
 
 
 SLIPPERY = -0.3
@@ -69,6 +74,11 @@ FAST = 0.9
 """m/s: the middle of ground's commanded speeds (0.6-1.2 m/s)."""
 PATCH_SPEED_TESTS = (*PATCH_TESTS, ModeTest(("command_speed",), FAST, above=True))
 """Ground's modes: :data:`PATCH_TESTS`, each at a slow or a fast command (eight modes)."""
+STEP = 0.015
+"""m: a change of the ground's height ahead that counts as a step (terrain's steps are 0.02-0.06 m)."""
+HEIGHTS_AHEAD = ("ground_ahead_0.15m", "ground_ahead_0.3m", "ground_ahead_0.6m")
+STEP_TESTS = (ModeTest(HEIGHTS_AHEAD, STEP, above=True), ModeTest(HEIGHTS_AHEAD, -STEP))
+"""Terrain's modes: a step (or a slope) up 0.15-0.6 m ahead; one down (four modes: flat, up, down, both)."""
 
 
 def mode_index(tests: Sequence[ModeTest], told: np.ndarray) -> np.ndarray:
@@ -90,7 +100,7 @@ class ModeSchedule(GainsPolicy):
         self.tests, self.table = tuple(tests), table
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return Gains.from_array(self.table[0])
+        return self.choose_at(state, bound, (0.0, 0.0))
 
     def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
         return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
@@ -99,7 +109,7 @@ class ModeSchedule(GainsPolicy):
                      ahead: Sequence[float]) -> Gains:
         if len(ahead) != len(AHEAD_NAMES):
             raise ValueError(f"ModeSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
-        return Gains.from_array(self.table[int(mode_index(self.tests, told_values(command, ahead))[0])])
+        return Gains.from_array(self.table[int(mode_index(self.tests, told_values(state, command, ahead))[0])])
 
     def with_row(self, mode: int, gains: np.ndarray) -> ModeSchedule:
         table = self.table.copy()
