@@ -114,8 +114,8 @@ SCHEDULES = REPO_ROOT / "ros_ws/src/hopper_bringup/hopper_bringup/schedules"
 
 def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.npz") -> tuple[float, float, int]:
     """One decision of a shipped schedule (the tree-FQI demo's: features, Q of every candidate, the choice over the
-    baseline; an imitation's: features, what lies ahead if it reads it, the forest's gains): median, p99 and the
-    candidates (0: none)."""
+    baseline; an imitation's: features, what lies ahead if it reads it, the forest's gains; a mode schedule's: its
+    tests on what it is told, a row of its table): median, p99 and the candidates (0: none)."""
     import numpy as np
 
     from hopper_core.learning.fqi import load_schedule
@@ -124,7 +124,8 @@ def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.
     rng = np.random.default_rng(seed)
     states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(decisions, 6))
     commands = rng.uniform(0.0, 1.2, size=(decisions, 2))
-    ahead = np.column_stack([rng.normal(scale=0.3, size=(decisions, 4)), rng.uniform(-0.06, 0.06, (decisions, 3))])
+    ahead = np.column_stack([rng.normal(scale=0.3, size=(decisions, 4)), rng.uniform(-0.06, 0.06, (decisions, 3)),
+                             rng.choice([0.0, -0.85], size=(decisions, 4))])  # command changes, heights, frictions
     median, p99 = timed_ms([lambda s=s, c=c, a=a: policy.choose_ahead(s, 1, (c[0], c[1]), tuple(a))
                             for s, c, a in zip(states, commands, ahead, strict=True)])
     return median, p99, len(policy.q.candidates) if hasattr(policy, "q") else 0
@@ -168,6 +169,7 @@ def main() -> int:
     schedule_median, schedule_p99, schedule_candidates = schedule_latency_ms()
     imitation_median, imitation_p99, _ = schedule_latency_ms(name="terrain-imitation.npz")
     ahead_median, ahead_p99, _ = schedule_latency_ms(name="speed-imitation.npz")
+    modes_median, modes_p99, _ = schedule_latency_ms(name="ground-modes.npz")
     retune_median, retune_p99 = retune_latency_ms()
     rt, frac = loop / config.robot.physics_rate_hz, loop / raw
     results = {
@@ -180,6 +182,7 @@ def main() -> int:
         "schedule_candidates": schedule_candidates,
         "imitation_decision_median_ms": imitation_median, "imitation_decision_p99_ms": imitation_p99,
         "lookahead_imitation_decision_median_ms": ahead_median, "lookahead_imitation_decision_p99_ms": ahead_p99,
+        "mode_schedule_decision_median_ms": modes_median, "mode_schedule_decision_p99_ms": modes_p99,
         "retune_update_median_ms": retune_median, "retune_update_p99_ms": retune_p99,
         "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
         "python": platform.python_version(), "pybullet_version": pybullet_version,
@@ -206,6 +209,8 @@ def main() -> int:
           f"p99 {imitation_p99:.3f} ms  target p99 <= 1 ms  {verdict[imitation_p99 <= 1.0]}")
     print(f"  imitation schedule decision (speed, looking ahead, leaves of 1): median {ahead_median:.3f} ms, "
           f"p99 {ahead_p99:.3f} ms  target p99 <= 1 ms  {verdict[ahead_p99 <= 1.0]}")
+    print(f"  mode schedule decision (ground, told the friction ahead): median {modes_median:.3f} ms, "
+          f"p99 {modes_p99:.3f} ms  target p99 <= 1 ms  {verdict[modes_p99 <= 1.0]}")
     print(f"  episode retuner (GP-UCB), its step between episodes: median {retune_median:.3f} ms, "
           f"p99 {retune_p99:.3f} ms (per bound: a lookup)")
     print(f"  written to {args.output}")

@@ -120,3 +120,13 @@ def test_coordinate_search_finds_each_mode_s_best_levels_and_keeps_no_change_wor
     assert all(not s.kept for s in steps if s.mode in (0, 1))
     with pytest.raises(ValueError, match="levels for 3 gains"):
         coordinate_search(score, start, LEVELS[:2])
+
+
+
+def test_the_shipped_ground_schedule_loads_as_a_mode_schedule_over_the_patches():
+    from pathlib import Path
+
+    import hopper_bringup
+
+    shipped = load_schedule(Path(hopper_bringup.__file__).parent / "schedules" / "ground-modes.npz")
+    assert isinstance(shipped, ModeSchedule) and shipped.tests == PATCH_TESTS and shipped.table.shape == (4, 3)
