@@ -100,7 +100,10 @@ class LiveGraph:
 
 @pytest.fixture(scope="module")
 def live(request) -> Iterator[LiveGraph]:
-    overrides = {"hopper_sim": {"episodes": 0, "conditions": "fixed"},
+    # gains timeouts of 5 s, not 0.5: a scheduler slowed by a loaded machine must not look like gains displaced by
+    # the garbage (displaced gains never come, so they still time out and are caught)
+    overrides = {"hopper_sim": {"episodes": 0, "conditions": "fixed", "gains_timeout_s": 5.0},
+                 "raibert_controller": {"gains_timeout_s": 5.0},
                  "q_scheduler": {"policy": "fixed", "k_foot": VALID.k_foot, "kp_att": VALID.kp_att,
                                  "kd_att": VALID.kd_att}}
     with running_graph(overrides) as (graph, observer, _):
