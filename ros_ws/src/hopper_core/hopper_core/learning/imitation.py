@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
-from hopper_core.control.policy import GainsPolicy
+from hopper_core.control.policy import LookaheadPolicy
 from hopper_core.learning.fqi import (
     FEATURE_NAMES,
     SCHEDULE_VERSION,
@@ -76,7 +76,7 @@ def fit_imitation(features: np.ndarray, gains: np.ndarray, n_estimators: int = 5
     return FlatForest.from_sklearn(forest.fit(features, unit_gains(gains)))
 
 
-class ImitationSchedule(GainsPolicy):
+class ImitationSchedule(LookaheadPolicy):
     """The imitated gains at each decision, ``shrink`` of the way from the ``best`` fixed gains; told ``ahead``
     (lookahead value names) the forest reads those too (told nothing, it assumes nothing changes: no command
     change, uniform flat ground)."""
@@ -101,12 +101,6 @@ class ImitationSchedule(GainsPolicy):
         imitated = self.low + self.forest.predict(np.atleast_2d(features)) * (self.high - self.low)
         gains = self.best.as_array() + self.shrink * (imitated - self.best.as_array())
         return np.clip(gains, self.low, self.high)
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.choose_at(state, bound, (0.0, 0.0))
-
-    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
 
     def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
                      ahead: Sequence[float]) -> Gains:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
-from hopper_core.control.policy import GainsPolicy
+from hopper_core.control.policy import LookaheadPolicy
 from hopper_core.learning.fqi import FEATURE_NAMES, decision_features
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
 from hopper_core.task.lookahead import AHEAD_NAMES
@@ -87,7 +87,7 @@ def mode_index(tests: Sequence[ModeTest], told: np.ndarray) -> np.ndarray:
     return answers.astype(int) @ (1 << np.arange(len(tests)))
 
 
-class ModeSchedule(GainsPolicy):
+class ModeSchedule(LookaheadPolicy):
     """One gain vector per context mode (``table``: (2^len(tests), 3), within the safe ranges)."""
 
     def __init__(self, tests: Sequence[ModeTest], table: np.ndarray) -> None:
@@ -98,12 +98,6 @@ class ModeSchedule(GainsPolicy):
         if np.any(table < low) or np.any(table > high):
             raise ValueError("ModeSchedule: table gains outside the safe ranges")
         self.tests, self.table = tuple(tests), table
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.choose_at(state, bound, (0.0, 0.0))
-
-    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
 
     def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
                      ahead: Sequence[float]) -> Gains:
