@@ -79,19 +79,6 @@ class GainsPolicy:
         """Called when a bound ends (at the next decision, a fall, or the end of the episode)."""
 
 
-class LookaheadPolicy(GainsPolicy):
-    """Base class of a schedule learned with what lies ahead: override :meth:`choose_ahead`; asked without it, it
-    is told that nothing changes ahead (no command change, uniform flat ground) and, without a command, 0 m/s."""
-
-    def choose(self, state: np.ndarray, bound: int) -> Gains:
-        return self.choose_at(state, bound, (0.0, 0.0))
-
-    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
-        from hopper_core.task.lookahead import AHEAD_NAMES
-
-        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
-
-
 class FixedGainsPolicy(GainsPolicy):
     """The same gains at every bound."""
 

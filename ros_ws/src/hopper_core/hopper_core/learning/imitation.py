@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
-from hopper_core.control.policy import LookaheadPolicy
 from hopper_core.learning.fqi import (
     FEATURE_NAMES,
     SCHEDULE_VERSION,
@@ -34,7 +33,7 @@ from hopper_core.learning.fqi import (
     unit_gains,
 )
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
-from hopper_core.task.lookahead import AHEAD_NAMES, COMMAND_AND_HEIGHT_NAMES
+from hopper_core.task.lookahead import AHEAD_NAMES, COMMAND_AND_HEIGHT_NAMES, LookaheadPolicy
 
 LOOKAHEAD_FEATURES = (*FEATURE_NAMES, *COMMAND_AND_HEIGHT_NAMES)
 """The inputs of a schedule learned with the command's change and the ground's height ahead (``speed``,

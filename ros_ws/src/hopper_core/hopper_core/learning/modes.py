@@ -24,10 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from hopper_core.control.gains import Gains, gain_bounds
-from hopper_core.control.policy import LookaheadPolicy
 from hopper_core.learning.fqi import FEATURE_NAMES, decision_features
 from hopper_core.learning.qfunction import QFileError, write_npz_atomically
-from hopper_core.task.lookahead import AHEAD_NAMES
+from hopper_core.task.lookahead import AHEAD_NAMES, LookaheadPolicy
 
 MODES_VERSION = 1
 TOLD_NAMES = (*FEATURE_NAMES, *AHEAD_NAMES)

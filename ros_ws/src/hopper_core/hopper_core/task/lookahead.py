@@ -30,7 +30,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
 from hopper_core.control.command import SpeedProfile
+from hopper_core.control.gains import Gains
+from hopper_core.control.policy import GainsPolicy
 from hopper_core.robot.terrain import Terrain
 
 COMMAND_AHEAD_S = (0.5, 1.0)
@@ -61,3 +65,14 @@ def lookahead(profile: SpeedProfile | None, terrain: Terrain, time: float, posit
     heights = [terrain.height(x + d * ux, y + d * uy) - here for d in GROUND_AHEAD_M]
     frictions = [terrain.friction(x + d * ux, y + d * uy, ground_friction) - ground_friction for d in FRICTION_AHEAD_M]
     return tuple(float(v) for v in (*changes, *heights, *frictions))
+
+
+class LookaheadPolicy(GainsPolicy):
+    """Base class of a schedule learned with what lies ahead: override :meth:`choose_ahead`; asked without it, it
+    is told that nothing changes ahead (no command change, uniform flat ground) and, without a command, 0 m/s."""
+
+    def choose(self, state: np.ndarray, bound: int) -> Gains:
+        return self.choose_at(state, bound, (0.0, 0.0))
+
+    def choose_at(self, state: np.ndarray, bound: int, command: tuple[float, float]) -> Gains:
+        return self.choose_ahead(state, bound, command, np.zeros(len(AHEAD_NAMES)))
