@@ -90,6 +90,41 @@ def modes_table() -> str:
     return "\n".join(rows)
 
 
+LEARNER_LABELS = {"tree_fqi": "tree FQI", "imitation": "the oracle's imitation", "modes": "told modes"}
+
+
+def luck_free(name: str) -> tuple[float, float] | None:
+    """What the oracle's choices keep over the nudged best fixed gains when every gain is nudged, and those gains'
+    mean score (``tools/nudged_gains.py --oracle``), where it was measured."""
+    path = ROOT / f"results/scenarios/nudged_gains_{name}.json"
+    oracle = json.loads(path.read_text()).get("oracle") if path.is_file() else None
+    return None if oracle is None else (oracle["nudged_replay_diff_vs_nudged_best_fixed"],
+                                        oracle["nudged_best_fixed_atr"])
+
+
+def target_table() -> str:
+    """Target 1 per scenario where the oracle ran on all 300: the learner of the largest paired gain with its CI above
+    0, against the oracle's gap (the issue's formula, like for like) and against the gap its nudged choices keep."""
+    learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
+    rows = ["| scenario | best learner | minus best fixed, paired | budget, episodes | oracle's gap on all 300 "
+            "| captured | luck-free gap | captured |",
+            "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for name, r in learning["scenarios"].items():
+        whole = oracle_gap_all(name)
+        winners = {k: f for k, f in r["learners"].items() if f["diff_vs_best_fixed_ci_low"] > 0}
+        if whole is None or not winners:
+            continue
+        learner, f = max(winners.items(), key=lambda item: item[1]["diff_vs_best_fixed"])
+        free = luck_free(name)
+        rows.append(f"| {name} | {LEARNER_LABELS.get(learner, learner)} "
+                    f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
+                    f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {f['training_episodes']} | {whole:.1f} "
+                    f"| {number(f['diff_vs_best_fixed'] / whole)} "
+                    f"| {'n/a' if free is None else format(free[0], '.1f')} "
+                    f"| {number(None if free is None else (f['atr'] - free[1]) / free[0])} |")
+    return "\n".join(rows)
+
+
 def number(value: float | None) -> str:
     """A figure of a table, "n/a" where it does not exist (None in the JSON)."""
     return "n/a" if value is None else f"{value:.2f}"
@@ -127,5 +162,7 @@ if __name__ == "__main__":
     print(imitation_table())
     print()
     print(modes_table())
+    print()
+    print(target_table())
     print()
     print(adaptation_table())
