@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -340,6 +340,7 @@ def config_texts(draw) -> str:
 
 @PROPERTY
 @given(config_texts())
+@example("hopper_sim:\n  ros__parameters:\n    ? '\n\n      '\n    : null\n")  # a parameter named by a line break
 def test_load_config_returns_a_checked_config_or_a_config_error(tmp_path_factory, text):
     path = tmp_path_factory.mktemp("config") / "hopper.yaml"
     path.write_text(text)

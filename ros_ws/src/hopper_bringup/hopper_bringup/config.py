@@ -58,7 +58,8 @@ def load_config(path: Path) -> dict[str, dict[str, Any]]:
             raise ConfigError(f"{path}: {node} must hold exactly one mapping, ros__parameters")
         params = section["ros__parameters"]
         unknown = set(params) - known_parameters(node)
-        if unknown:  # names may be any YAML key (0, null): show them as written, sorted as text
-            raise ConfigError(f"{path}: unknown parameter(s) for {node}: {', '.join(sorted(map(str, unknown)))}")
+        if unknown:  # names may be any YAML key (0, null, a line break): as written, quoted if not printable
+            names = sorted(str(n) if str(n).isprintable() else repr(str(n)) for n in unknown)
+            raise ConfigError(f"{path}: unknown parameter(s) for {node}: {', '.join(names)}")
         config[node] = params
     return config
