@@ -98,11 +98,15 @@ class ModeSchedule(LookaheadPolicy):
             raise ValueError("ModeSchedule: table gains outside the safe ranges")
         self.tests, self.table = tuple(tests), table
 
-    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
-                     ahead: Sequence[float]) -> Gains:
+    def mode(self, state: np.ndarray, command: tuple[float, float], ahead: Sequence[float]) -> int:
+        """The table row of one decision."""
         if len(ahead) != len(AHEAD_NAMES):
             raise ValueError(f"ModeSchedule: {len(AHEAD_NAMES)} lookahead values expected, got {len(ahead)}")
-        return Gains.from_array(self.table[int(mode_index(self.tests, told_values(state, command, ahead))[0])])
+        return int(mode_index(self.tests, told_values(state, command, ahead))[0])
+
+    def choose_ahead(self, state: np.ndarray, bound: int, command: tuple[float, float],
+                     ahead: Sequence[float]) -> Gains:
+        return Gains.from_array(self.table[self.mode(state, command, ahead)])
 
     def with_row(self, mode: int, gains: np.ndarray) -> ModeSchedule:
         table = self.table.copy()
@@ -163,9 +167,22 @@ def save_modes(policy: ModeSchedule, path: Path, provenance: str = "") -> Path:
     """Write the schedule as one .npz (atomically), read by ``hopper_core.learning.fqi.load_schedule``."""
     return write_npz_atomically(Path(path), {
         "version": np.array(MODES_VERSION), "kind": np.array("modes"), "table": policy.table,
-        "test_names": np.array(["|".join(t.names) for t in policy.tests]),
-        "test_threshold": np.array([t.threshold for t in policy.tests]),
-        "test_above": np.array([t.above for t in policy.tests]), "provenance": np.array(provenance)})
+        **tests_as_arrays(policy.tests), "provenance": np.array(provenance)})
+
+
+def tests_as_arrays(tests: Sequence[ModeTest]) -> dict[str, np.ndarray]:
+    """The tests as arrays of a file (read back by :func:`tests_from_arrays`)."""
+    return {"test_names": np.array(["|".join(t.names) for t in tests]),
+            "test_threshold": np.array([t.threshold for t in tests]), "test_above": np.array([t.above for t in tests])}
+
+
+def tests_from_arrays(data: dict[str, np.ndarray]) -> list[ModeTest]:
+    """The tests of :func:`tests_as_arrays` (ValueError or TypeError if they are not consistent)."""
+    shapes = {data[k].shape for k in ("test_names", "test_threshold", "test_above")}
+    if len(shapes) != 1 or data["test_names"].ndim != 1:
+        raise ValueError("one threshold and direction per test needed")
+    return [ModeTest(tuple(str(n).split("|")), float(t), bool(a)) for n, t, a in
+            zip(data["test_names"], data["test_threshold"], data["test_above"], strict=True)]
 
 
 def modes_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ModeSchedule:
@@ -176,12 +193,7 @@ def modes_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ModeSchedule:
     if data["version"].shape != () or int(data["version"]) != MODES_VERSION:
         raise QFileError(f"{path}: mode schedule format {data['version']!r}, this code reads {MODES_VERSION}")
     try:
-        shapes = {data[k].shape for k in ("test_names", "test_threshold", "test_above")}
-        if len(shapes) != 1 or data["test_names"].ndim != 1:
-            raise ValueError("one threshold and direction per test needed")
-        tests = [ModeTest(tuple(str(n).split("|")), float(t), bool(a)) for n, t, a in
-                 zip(data["test_names"], data["test_threshold"], data["test_above"], strict=True)]
-        return ModeSchedule(tests, data["table"])
+        return ModeSchedule(tests_from_arrays(data), data["table"])
     except (ValueError, TypeError) as exc:
         raise QFileError(f"{path}: {exc}") from None
 

@@ -43,6 +43,7 @@ from hopper_core.control.gains import Gains
 from hopper_core.control.policy import BoundRecord, GainsPolicy
 from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.change import ChangeConfig, ChangeDetector, Hop, hop_signature
+from hopper_core.learning.episode_return import EpisodeReturn, closes_a_bound
 from hopper_core.learning.fqi import unit_gains
 from hopper_core.learning.qfunction import QFileError, read_npz, write_npz_atomically
 
@@ -169,7 +170,7 @@ class EpisodeRetuner(GainsPolicy):
         self.last_values: np.ndarray | None = None
         self.last_index = -1
         self.current = self._choose()
-        self._return: float | None = None
+        self._return = EpisodeReturn()
         self._hops: list[Hop] = []  # the complete bounds of the episode being played
         self._release: np.ndarray | None = None  # the scheduler's state at the episode's first decision
         self._decision: tuple[int, int, np.ndarray] | None = None  # the node's last decision: bound, ns, state
@@ -227,7 +228,7 @@ class EpisodeRetuner(GainsPolicy):
     def begin_episode(self, episode: int) -> None:
         self.finish_episode()
         self.abandon_episode()  # nothing of the last episode carries over
-        self._return = 0.0
+        self._return.start()
 
     def choose(self, state: np.ndarray, bound: int) -> Gains:
         if bound == 0:
@@ -241,16 +242,14 @@ class EpisodeRetuner(GainsPolicy):
 
     def add_reward(self, reward: float) -> None:
         """What a bound of this episode earned (the node calls this for each /hopper/bound message)."""
-        if self._return is not None:
-            self._return += reward
+        self._return.add(reward)
 
     def finish_episode(self) -> None:
         """Learn from the episode just played (called by the next :meth:`begin_episode`, or by hand at the end):
         its return, and whether the robot has changed (then the next choice is made again)."""
-        if self._return is not None:
+        if (episode_return := self._return.take()) is not None:
             episode, played = self.episodes, self.current
-            self.observe(self.gains, self.adjusted(self._return))
-            self._return = None
+            self.observe(self.gains, self.adjusted(episode_return))
             first = self.detector.update(episode, played, hop_signature(self._hops))
             if first is not None:
                 self.changed_at(first)
@@ -266,7 +265,8 @@ class EpisodeRetuner(GainsPolicy):
     def abandon_episode(self) -> None:
         """The episode being played is not learned: it began under another policy (the node switched back to this
         one in mid-episode), so its return is not one of these gains'. Learning resumes at the next episode."""
-        self._return, self._hops, self._decision, self._release = None, [], None, None
+        self._return.drop()
+        self._hops, self._decision, self._release = [], None, None
 
     def changed_at(self, first: int) -> None:
         """The robot changed at episode ``first``: what was observed before counts ``forget`` times noisier, the
@@ -280,7 +280,7 @@ class EpisodeRetuner(GainsPolicy):
         """What one /hopper/bound message reports: the reward of the bound it closes (a decision at bound 0 closes
         none), at a decision its time and state (the closed bound's hop is the time since the last decision and
         that decision's state) and, at the episode's end, the episode to learn from. True when one was learned."""
-        if bound > 0 or done:
+        if closes_a_bound(bound, done):
             self.add_reward(reward)
         if done:
             self.finish_episode()
