@@ -15,6 +15,7 @@ import subprocess
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+import hopper_bringup
 from hopper_bringup.graph_tools import describe_value
 from hopper_bringup.launcher import find_executable
 from hopper_core.control.controller import ControllerParams, RaibertController
@@ -374,6 +376,24 @@ def test_a_bad_learning_path_stops_the_scheduler_at_start_with_one_line(tmp_path
     assert run.stderr.strip().count("\n") == 0 and problem in run.stderr, run.stderr
     assert list(tmp_path.iterdir()) == []  # nothing written
 
+
+
+@pytest.mark.parametrize("params, problem", [
+    ([], "policy table_bandit needs bandit_file"),
+    (["-p", "bandit_file:={tmp}/no_such_bandit.npz"], "no such table bandit file"),
+    (["-p", "bandit_file:={schedules}/ground-modes.npz"], "not a table bandit file (missing counts"),
+])
+def test_a_table_bandit_without_readable_tables_stops_the_scheduler_at_start_with_one_line(tmp_path, params, problem):
+    scheduler = str(find_executable("q_scheduler", "q_scheduler_node"))
+    schedules = Path(hopper_bringup.__file__).parent / "schedules"
+    with reserved_domain() as domain:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        args = [scheduler, "--ros-args", "-p", "policy:=table_bandit",
+                *(p.format(tmp=tmp_path, schedules=schedules) for p in params)]
+        run = subprocess.run(args, env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.strip().count("\n") == 0 and problem in run.stderr, run.stderr
+    assert list(tmp_path.iterdir()) == []  # nothing written
 
 def test_an_answer_sent_before_the_simulation_matched_is_sent_again_when_it_does():
     """Discovery is not symmetric in time: a state can reach the controller before the controller's command

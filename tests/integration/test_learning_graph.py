@@ -13,6 +13,7 @@ import pytest
 import yaml
 from std_msgs.msg import Float64MultiArray
 
+import hopper_bringup
 from hopper_bringup import graph_tools
 from hopper_bringup.launcher import find_executable
 from hopper_core.control.gains import HAND_TUNED, Gains
@@ -20,14 +21,16 @@ from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.online import q_digest
 from hopper_core.learning.qfunction import RBFQFunction
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
+from hopper_core.learning.table_bandit import ModeTableBandit
 from hopper_core.robot.initial_conditions import training_set
 from hopper_core.task.episode import run_episode
-from hopper_core.task.scenarios import Scenario
+from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_ros import interfaces as hi
 
 from .graph_harness import NodeOutput, Observer, hopper_launch, launch_env, reserved_domain, running_graph, wait_for
 
 pytestmark = pytest.mark.integration
+SHIPPED_BANDIT = Path(hopper_bringup.__file__).parent / "schedules" / "ground-bandit.npz"
 
 
 def set_paused(observer: Observer, paused: bool) -> None:
@@ -309,3 +312,50 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     chosen = {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs}
     assert chosen == set(played) and all(np.all(np.isfinite(t[:, 3])) for t in beliefs)
     assert not any("Traceback" in line for line in graph.output)
+
+
+def test_the_table_bandit_plays_a_table_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
+    """``policy:=table_bandit`` from the shipped ground tables: within an episode the gains follow the told modes of
+    one table, the table changes between episodes as in-process (the same Thompson draws from the same returns), and
+    the checkpoint after the last episode holds what the in-process bandit learned."""
+    checkpoint = tmp_path / "bandit.npz"
+    episodes = 4
+    overrides = {"hopper_sim": {"episodes": episodes, "scenario": "ground", "scenario_split": "train",
+                                "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+                 "q_scheduler": {"policy": "table_bandit", "bandit_file": str(SHIPPED_BANDIT), "seed": 0,
+                                 "checkpoint_path": str(checkpoint)}}
+    bounds: list[hi.BoundMessage] = []
+    beliefs: list[np.ndarray] = []
+    with running_graph(overrides) as (graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
+                                          lambda m: beliefs.append(hi.msg_to_q_values(m)[1]), hi.Q_VALUES_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: sum(b.done for b in bounds) >= episodes, 240, f"{episodes} episodes")
+        observer.wait_for(lambda: checkpoint.exists() and ModeTableBandit.load(checkpoint).episodes >= episodes, 30,
+                          "the checkpoint of the last episode")
+    reference = ModeTableBandit.load(SHIPPED_BANDIT, seed=0)
+    tables = []
+    for e in range(episodes):
+        ic, config = SCENARIOS["ground"].episode("train", e)
+        result = run_episode(ic, reference, config, episode=e)
+        tables.append(reference.current)
+        assert [b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)] == \
+            [r.gains for r in result.bounds]
+        assert sum(b.reward for b in bounds if b.episode == e) == pytest.approx(result.total_reward, abs=1e-9)
+    believed = reference.posterior()[0]  # at the last episode's decisions, before it learned from that episode
+    reference.finish_episode()
+    assert len(set(tables)) > 1  # it tried more than one table
+    assert any(len({b.gains for b in bounds if b.episode == e}) > 1 for e in range(episodes))  # modes within one
+    saved = ModeTableBandit.load(checkpoint)
+    assert saved.counts.tolist() == reference.counts.tolist() and saved.episodes == episodes
+    np.testing.assert_allclose(saved.sums, reference.sums, rtol=0, atol=1e-9)
+    # what it believes of each table, with the gains each table plays at that decision; the played one flagged
+    assert all(t.shape == (len(reference.tables), 5) and t[:, 4].sum() == 1 for t in beliefs)
+    np.testing.assert_allclose(beliefs[-1][:, 3], believed, rtol=1e-12)
+    assert {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs} == \
+        {b.gains for b in bounds if b.bound > 0 or b.done}
+    assert not any("Traceback" in line for line in graph.output)
+

@@ -1,5 +1,6 @@
-"""How q_scheduler_node's learners start: the online learner (checkpoint, initial Q-file or warm-up) and the
-retuner (checkpoint, prior sweep or the hand-tuned gains alone), apart from the node's message handling."""
+"""How q_scheduler_node's learners start: the online learner (checkpoint, initial Q-file or warm-up), the retuner
+(checkpoint, prior sweep or the hand-tuned gains alone) and the table bandit (checkpoint or its tables file), apart
+from the node's message handling."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from hopper_core.learning.baseline import StartBaseline
 from hopper_core.learning.online import OnlineLearner, learning_paths_problem, move_aside, q_digest
 from hopper_core.learning.qfunction import QFileError, RBFQFunction
 from hopper_core.learning.retune import EpisodeRetuner, RetuneConfig, sweep_prior
+from hopper_core.learning.table_bandit import ModeTableBandit
 from hopper_ros import interfaces as hi
 from q_scheduler import parameters as p
 
@@ -72,6 +74,24 @@ def make_retuner(values: dict[str, Any], checkpoint: Path | None, log_info, log_
     log_info(f"retune from {source}: {len(retuner.candidates)} candidates, beta {config.beta:g}, memory "
              f"{config.memory:g} episodes, {sensing}; first gains {retuner.gains}")
     return retuner
+
+
+def make_table_bandit(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> ModeTableBandit:
+    """Resume the checkpoint, else start from bandit_file's tables with the node's seed (ValueError without one;
+    QFileError if it cannot be read); an unreadable checkpoint is moved aside (and said so)."""
+    if (bandit := resume(checkpoint, ModeTableBandit.load, log_error)) is not None:
+        log_info(f"table bandit resumed from checkpoint {checkpoint}: {bandit.episodes} episodes, counts "
+                 f"{bandit.counts.astype(int).tolist()}, seed {bandit.seed} (bandit_file is not read: the checkpoint "
+                 f"holds its tables)")
+        return bandit
+    if not values["bandit_file"]:
+        raise ValueError(f"{hi.SCHEDULER_NODE}: policy table_bandit needs bandit_file (a .npz of "
+                         f"tools/bandit_tables.py) or a checkpoint_path that exists")
+    bandit = ModeTableBandit.load(Path(values["bandit_file"]).expanduser(), seed=values["seed"])
+    log_info(f"table bandit from {values['bandit_file']}: {len(bandit.tables)} tables over "
+             f"{len(bandit.tables[0].tests)} told tests, prior {bandit.prior_mean:g} worth {bandit.prior_episodes:g} "
+             f"episodes, noise sd {bandit.noise_sd:g}, seed {bandit.seed}, {bandit.episodes} episodes seen")
+    return bandit
 
 
 def make_learner(values: dict[str, Any], checkpoint: Path | None, log_info, log_error) -> OnlineLearner:

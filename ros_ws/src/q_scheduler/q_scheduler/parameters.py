@@ -14,21 +14,23 @@ from hopper_core.learning.retune import RetuneConfig
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import ParamSpec
 
-Policy = Literal["fixed", "random", "learning", "schedule", "retune"]
+Policy = Literal["fixed", "random", "learning", "schedule", "retune", "table_bandit"]
 POLICIES: tuple[Policy, ...] = get_args(Policy)
 D = LearnerConfig()
 R = RetuneConfig()
 PARAMS = [
     ParamSpec("policy", "fixed", "gain policy: fixed gains, random gains per bound, online learning, a learned "
-              "schedule from schedule_file, or retune (one gain vector per episode by GP-UCB, for slow change such "
-              "as wear)", choices=POLICIES),
+              "schedule from schedule_file, retune (one gain vector per episode by GP-UCB, for slow change such "
+              "as wear), or table_bandit (one mode table per episode by Thompson sampling over bandit_file's tables, "
+              "for a told fast context such as a slippery patch ahead)", choices=POLICIES),
     ParamSpec("schedule_file", "", "schedule policy: a learned schedule (.npz written by hopper learn "
               "--save-schedule): tree fitted-Q values over candidate gains, greedy over its baseline"),
     ParamSpec("k_foot", HAND_TUNED.k_foot, "fixed policy: foot placement gain, s", *GAIN_RANGES["k_foot"]),
     ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
     ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
     ParamSpec("seed", 0, "random policy: seed (episode e draws from (seed, e)); learning: seed of the learner's "
-              "generator (warm-up noise, exploration, ties, K-means)", 0, 2**31 - 1),
+              "generator (warm-up noise, exploration, ties, K-means); table_bandit started from bandit_file: episode "
+              "e's Thompson draw is from (seed, e)", 0, 2**31 - 1),
     ParamSpec("algorithm", D.algorithm, "learning: sarsa (on-policy) or q_learning (off-policy)",
               choices=ALGORITHMS),
     ParamSpec("epsilon", D.epsilon, "learning: exploration rate of the first learning episode", 0.0, 1.0),
@@ -70,8 +72,11 @@ PARAMS = [
     ParamSpec("retune_prior_offset_sd", R.prior_offset_sd, "retune: prior sd of the prior sweep's level against the "
               "robot's, in 100s of return (0 = the sweep's level as it is; make adapt runs 0.6, with a worn prior "
               "file)", 0.0, 100.0),
-    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz); retune: the retuner's "
-              "observations (.npz, written after every episode); resumed at start if it "
+    ParamSpec("bandit_file", "", "table_bandit: the mode tables to choose from, with their prior (.npz of "
+              "tools/bandit_tables.py, e.g. the shipped ground-bandit.npz); read when there is no checkpoint",
+              read_only=True),
+    ParamSpec("checkpoint_path", "", "learning: Q-function + learner state file (.npz); retune, table_bandit: "
+              "what it has observed (.npz, written after every episode); resumed at start if it "
               "exists; empty = no checkpoints", read_only=True),
     ParamSpec("checkpoint_every_bounds", 500, "learning: write the checkpoint every this many decisions "
               "(0 = only when the node stops)", 0, 1_000_000_000),
@@ -89,6 +94,7 @@ POLICY_PARAMS: dict[Policy, frozenset[str]] = {
     "schedule": frozenset({"policy", "schedule_file"}),
     "retune": frozenset({"policy", "retune_beta", "retune_memory", "retune_change_threshold", "retune_forget",
                          "retune_prior_offset_sd"}),
+    "table_bandit": frozenset({"policy"}),
 }
 """Per policy, the parameters whose change remakes (or retunes) it; any other set leaves the policy and its
 generator alone, so a random policy's draws stay those of (seed, episode) whatever else is set."""

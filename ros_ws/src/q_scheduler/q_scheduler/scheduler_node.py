@@ -2,9 +2,12 @@
 
 It asks a hopper_core gain policy for the gains of each bound and publishes them tagged with the bound's
 start time (so they are in force from exactly that tick). Policies: ``fixed`` (the hand-tuned gains, or the
-``k_foot``/``kp_att``/``kd_att`` parameters), ``random`` per bound, or ``learning``: online epsilon-greedy
+``k_foot``/``kp_att``/``kd_att`` parameters), ``random`` per bound, ``learning``: online epsilon-greedy
 SARSA / Q-learning (:mod:`hopper_core.learning.online`), one step per bound, learning from the reward of every bound the
-simulation reports, with per-episode statistics on /hopper/scheduler/stats.
+simulation reports, with per-episode statistics on /hopper/scheduler/stats; ``schedule`` (a learned schedule file);
+and two learners over whole episodes, their returns summed from the bounds' rewards: ``retune`` (GP-UCB over gain
+vectors, :mod:`hopper_core.learning.retune`) and ``table_bandit`` (Thompson sampling over mode tables,
+:mod:`hopper_core.learning.table_bandit`), each checkpointed after every episode it learns from.
 
 Learning starts, in this order of preference: from ``checkpoint_path`` if that file exists (the same Q_i,
 counters and random generator); from ``initial_q_file`` (e.g. a batch-trained Q-function); else from a warm-up
@@ -36,6 +39,7 @@ from hopper_core.learning.fqi import GreedyFQIPolicy, load_schedule
 from hopper_core.learning.online import EpisodeStats, LearnerDivergedError, OnlineLearner, q_digest
 from hopper_core.learning.qfunction import QFileError
 from hopper_core.learning.retune import EpisodeRetuner
+from hopper_core.learning.table_bandit import ModeTableBandit
 from hopper_ros import interfaces as hi
 from hopper_ros.node_tools import (
     FatalNodeError,
@@ -47,7 +51,7 @@ from hopper_ros.node_tools import (
     spin_with_poller,
 )
 from q_scheduler import parameters as p
-from q_scheduler.learner_starts import make_learner, make_retuner, retune_config
+from q_scheduler.learner_starts import make_learner, make_retuner, make_table_bandit, retune_config
 
 
 class SchedulerNode(Node):
@@ -58,6 +62,7 @@ class SchedulerNode(Node):
         self.log = RateLimitedLog(self.get_logger())
         self.learner: OnlineLearner | None = None
         self.retuner: EpisodeRetuner | None = None
+        self.bandit: ModeTableBandit | None = None
         self._episode: int | None = None
         self._bound_ns: int | None = None  # simulated time of the last /hopper/bound message
         self._since_checkpoint = 0
@@ -100,6 +105,13 @@ class SchedulerNode(Node):
                 self.retuner.abandon_episode()  # back in mid-episode: another policy played its start
             self.retuner.reconfigure(retune_config(v, self.retuner.config))
             self.policy = self.retuner
+        elif v["policy"] == "table_bandit":
+            if self.bandit is None:  # made mid-episode, it learns from the next episode on
+                self.bandit = make_table_bandit(v, self.checkpoint_path, self.get_logger().info,
+                                                self.get_logger().error)
+            elif self.policy is not self.bandit and self._episode is not None:
+                self.bandit.abandon_episode()  # back in mid-episode: another policy played its start
+            self.policy = self.bandit
         elif v["policy"] == "schedule":
             if not v["schedule_file"]:
                 raise ValueError(f"{hi.SCHEDULER_NODE}: policy schedule needs schedule_file (a .npz of hopper learn)")
@@ -142,6 +154,8 @@ class SchedulerNode(Node):
                     self.get_logger().info(f"the robot hops differently since the retuner's episode "
                                            f"{self.retuner.changes[-1]}: retuning (next gains {self.retuner.gains})")
                 self._checkpoint()  # an episode learned (the next begins with the choice made here)
+        if self.policy is self.bandit and self.bandit.take_bound(bound.bound, bound.reward, bound.done):
+            self._checkpoint()  # an episode learned (its next table is drawn at the next episode's first bound)
         if self.policy is self.learner and self.learner is not None:
             try:
                 self._learn(self.learner, bound)
@@ -155,7 +169,8 @@ class SchedulerNode(Node):
             return
         gains = self.policy.choose_ahead(bound.state, bound.bound, bound.command, bound.ahead)
         self.gains_pub.publish(hi.gains_to_msg(gains, bound.time_ns))
-        if isinstance(self.policy, GreedyFQIPolicy | EpisodeRetuner) and self.policy.last_values is not None:
+        if isinstance(self.policy, GreedyFQIPolicy | EpisodeRetuner | ModeTableBandit) \
+                and self.policy.last_values is not None:
             self.q_values_pub.publish(hi.q_values_to_msg(self.policy.candidate_array, self.policy.last_values,
                                                          self.policy.last_index, bound.time_ns))
 
@@ -201,22 +216,29 @@ class SchedulerNode(Node):
         """Write the checkpoint if there is a path and a Q-function; a failure is logged, not fatal."""
         self._since_checkpoint = 0
         path = self.checkpoint_path
-        state = self.retuner if self.policy is self.retuner else self.learner
+        episodic = self._episodic
+        state = episodic or self.learner
         if path is None or state is None:
             return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            return state.save(path) if state is self.retuner else self.learner.save_checkpoint(path)
+            return state.save(path) if state is episodic else self.learner.save_checkpoint(path)
         except (OSError, QFileError) as exc:  # QFileError: a Q-function save() refuses (non-finite values)
             self.log.warn("checkpoint", f"could not write the checkpoint {path}: {exc}")
             return None
 
+    @property
+    def _episodic(self) -> EpisodeRetuner | ModeTableBandit | None:
+        """The learner over whole episodes in use, if one is (it saves itself; the online learner does not)."""
+        return self.policy if self.policy is self.retuner or self.policy is self.bandit else None
+
     def close(self) -> None:
         """Save the learner on the way out (run_node calls this before it exits, Ctrl-C included)."""
-        if self.retuner is not None and self.policy is self.retuner and self.checkpoint_path is not None:
-            written = self._checkpoint()
-            print(f"[INFO] [{hi.SCHEDULER_NODE}]: saved the retuner to {written} ({self.retuner.episodes} episodes)"
-                  if written else f"[WARN] [{hi.SCHEDULER_NODE}]: the retuner was not saved", file=sys.stderr,
+        if (episodic := self._episodic) is not None and self.checkpoint_path is not None:
+            written = self._checkpoint()  # an episode still open is not learned: it was not played to its end
+            name = "retuner" if episodic is self.retuner else "table bandit"
+            print(f"[INFO] [{hi.SCHEDULER_NODE}]: saved the {name} to {written} ({episodic.episodes} episodes)"
+                  if written else f"[WARN] [{hi.SCHEDULER_NODE}]: the {name} was not saved", file=sys.stderr,
                   flush=True)
             return
         if self.learner is None or self.checkpoint_path is None or self._diverged:

@@ -42,7 +42,7 @@ raibert_controller:
 q_scheduler:
   ros__parameters:
     use_sim_time: true
-    policy: fixed             # fixed | random | learning | schedule | retune
+    policy: fixed             # fixed | random | learning | schedule | retune | table_bandit
     k_foot: 0.08              # fixed policy
     kp_att: 30.0
     kd_att: 0.1
@@ -76,3 +76,5 @@ q_scheduler:
     retune_change_threshold: 5.0  # hop-signature shift (standard errors) that flags a change of the robot; 0 = never
     retune_forget: 2.0        # then what was observed before counts this many times noisier
     retune_prior_offset_sd: 0.0  # prior sd of the prior sweep's level (100s of return); make adapt: 0.6
+    # table_bandit (one mode table per episode by Thompson sampling; hopper_core/learning/table_bandit.py)
+    bandit_file: ""           # its tables and prior (.npz of tools/bandit_tables.py; e.g. schedules/ground-bandit.npz)
