@@ -11,8 +11,8 @@ Python around the physics should not cost more than the physics itself (target: 
 Each rate is the median of N timed repetitions after one warm-up repetition.
 
 Also: the latency of one greedy gain decision of the RBF Q-function (N = 200 kernels, the default
-candidate set) and of the shipped tree-FQI schedule, target p99 <= 1 ms, so the scheduler answers a bound well
-within a control tick; and the episode retuner's step between episodes.
+candidate set) and of the shipped schedules and the table bandit, target p99 <= 1 ms, so the scheduler answers a bound
+well within a control tick; and the episode learners' (the retuner's, the bandit's) step between episodes.
 """
 
 from __future__ import annotations
@@ -116,19 +116,44 @@ def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.
     """One decision of a shipped schedule (the tree-FQI demo's: features, Q of every candidate, the choice over the
     baseline; an imitation's: features, what lies ahead if it reads it, the forest's gains; a mode schedule's: its
     tests on what it is told, a row of its table): median, p99 and the candidates (0: none)."""
-    import numpy as np
 
     from hopper_core.learning.fqi import load_schedule
 
     policy = load_schedule(SCHEDULES / name)
+    median, p99 = timed_ms(decisions_of(policy, decisions, seed))
+    return median, p99, len(policy.q.candidates) if hasattr(policy, "q") else 0
+
+
+def decisions_of(policy, decisions: int, seed: int) -> list:
+    """``decisions`` calls of ``policy.choose_ahead`` on random states, commands and lookahead values."""
+    import numpy as np
+
     rng = np.random.default_rng(seed)
     states = rng.normal(scale=[0.3, 0.3, 0.1, 0.1, 0.2, 0.2], size=(decisions, 6))
     commands = rng.uniform(0.0, 1.2, size=(decisions, 2))
     ahead = np.column_stack([rng.normal(scale=0.3, size=(decisions, 4)), rng.uniform(-0.06, 0.06, (decisions, 3)),
                              rng.choice([0.0, -0.85], size=(decisions, 4))])  # command changes, heights, frictions
-    median, p99 = timed_ms([lambda s=s, c=c, a=a: policy.choose_ahead(s, 1, (c[0], c[1]), tuple(a))
-                            for s, c, a in zip(states, commands, ahead, strict=True)])
-    return median, p99, len(policy.q.candidates) if hasattr(policy, "q") else 0
+    return [lambda s=s, c=c, a=a: policy.choose_ahead(s, 1, (c[0], c[1]), tuple(a))
+            for s, c, a in zip(states, commands, ahead, strict=True)]
+
+
+def bandit_latency_ms(decisions: int = 2000, episodes: int = 200, seed: int = 0) -> tuple[float, float, float, float]:
+    """The table bandit from the shipped ground tables: one decision (its tests on what it is told, every table's
+    row) and its step between episodes (the return in, the next table drawn): medians and p99s."""
+    import numpy as np
+
+    from hopper_core.learning.table_bandit import ModeTableBandit
+
+    bandit = ModeTableBandit.load(SCHEDULES / "ground-bandit.npz")
+    bandit.begin_episode(0)
+    decision = timed_ms(decisions_of(bandit, decisions, seed))
+    rng = np.random.default_rng(seed)
+
+    def step(episode: int) -> None:
+        bandit.observe(bandit.current, float(rng.normal(549, 240)))
+        bandit.begin_episode(episode)
+
+    return (*decision, *timed_ms([lambda e=e: step(e) for e in range(1, episodes + 1)]))
 
 
 def retune_latency_ms(episodes: int = 200, seed: int = 0) -> tuple[float, float]:
@@ -171,6 +196,7 @@ def main() -> int:
     ahead_median, ahead_p99, _ = schedule_latency_ms(name="speed-imitation.npz")
     modes_median, modes_p99, _ = schedule_latency_ms(name="ground-modes.npz")
     retune_median, retune_p99 = retune_latency_ms()
+    bandit_median, bandit_p99, bandit_step_median, bandit_step_p99 = bandit_latency_ms()
     rt, frac = loop / config.robot.physics_rate_hz, loop / raw
     results = {
         "raw_steps_per_s": raw, "raw_steps_per_s_min": min(raws), "raw_steps_per_s_max": max(raws),
@@ -184,6 +210,8 @@ def main() -> int:
         "lookahead_imitation_decision_median_ms": ahead_median, "lookahead_imitation_decision_p99_ms": ahead_p99,
         "mode_schedule_decision_median_ms": modes_median, "mode_schedule_decision_p99_ms": modes_p99,
         "retune_update_median_ms": retune_median, "retune_update_p99_ms": retune_p99,
+        "table_bandit_decision_median_ms": bandit_median, "table_bandit_decision_p99_ms": bandit_p99,
+        "table_bandit_update_median_ms": bandit_step_median, "table_bandit_update_p99_ms": bandit_step_p99,
         "fallen_episodes": len(runs) - len(loops), "cpu_model": cpu_model(), "commit": commit(),
         "python": platform.python_version(), "pybullet_version": pybullet_version,
         "timestamp_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -213,6 +241,9 @@ def main() -> int:
           f"p99 {modes_p99:.3f} ms  target p99 <= 1 ms  {verdict[modes_p99 <= 1.0]}")
     print(f"  episode retuner (GP-UCB), its step between episodes: median {retune_median:.3f} ms, "
           f"p99 {retune_p99:.3f} ms (per bound: a lookup)")
+    print(f"  table bandit decision (ground, 4 tables, told the friction ahead): median {bandit_median:.3f} ms, "
+          f"p99 {bandit_p99:.3f} ms  target p99 <= 1 ms  {verdict[bandit_p99 <= 1.0]}; its step between episodes: "
+          f"median {bandit_step_median:.3f} ms, p99 {bandit_step_p99:.3f} ms")
     print(f"  written to {args.output}")
     return 0
 

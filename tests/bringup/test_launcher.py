@@ -97,6 +97,25 @@ def test_learn_from_an_existing_checkpoint_continues_with_the_next_training_star
                                                                       "-p", "scenario_split:=train"]
 
 
+def test_bandit_learns_ground_s_tables_online_on_its_training_episodes_and_a_resume_continues_them(tmp_path, capsys):
+    from hopper_bringup.cli import SHIPPED_BANDIT
+    from hopper_core.learning.table_bandit import ModeTableBandit
+
+    checkpoint = tmp_path / "bandit.npz"
+    args = argparse.Namespace(mode=None, episodes=None, gui=False, learn=None, set=None, bandit=str(checkpoint))
+    extra = _node_args(args)
+    assert extra["q_scheduler"] == ["-p", "policy:=table_bandit", "-p", f"bandit_file:={SHIPPED_BANDIT}",
+                                    "-p", f"checkpoint_path:={checkpoint}"]
+    assert extra["hopper_sim"] == ["-p", "conditions:=train", "-p", "scenario_split:=train", "-p", "scenario:=ground"]
+    bandit = ModeTableBandit.load(SHIPPED_BANDIT)
+    bandit.observe(1, 500.0)
+    bandit.observe(2, 700.0)
+    bandit.save(checkpoint)  # two episodes learned: the simulation goes on from the third training episode
+    args.scenario = "terrain"  # and --scenario, if given, is the one it runs
+    assert _node_args(args)["hopper_sim"] == ["-p", "conditions:=train", "-p", "scenario_split:=train",
+                                              "-p", "first_condition:=2", "-p", "scenario:=terrain"]
+    assert "has begun 2 episodes; training continues from start 2" in capsys.readouterr().out
+
 def test_scenario_runs_the_scenario_and_in_lockstep_the_controller_pairs_its_commands(tmp_path):
     from hopper_bringup.cli import scenario_args
 

@@ -25,9 +25,10 @@ def bound(reward: float) -> BoundRecord:
                        False, True)
 
 
-def play(bandit: ModeTableBandit, episodes: int, mean_returns: np.ndarray, noise: float, seed: int = 1) -> list[int]:
+def play(bandit: ModeTableBandit, episodes: int, mean_returns: np.ndarray, noise: float, seed: int = 1,
+         first: int = 0) -> list[int]:
     rng, played = np.random.default_rng(seed), []
-    for episode in range(episodes):
+    for episode in range(first, first + episodes):
         bandit.begin_episode(episode)
         played.append(bandit.current)
         for _ in range(4):  # an episode's return arrives bound by bound
@@ -101,7 +102,9 @@ def test_messages_feed_it_as_records_do_and_a_saved_bandit_resumes_the_same_choi
     assert resumed.counts.tolist() == by_messages.counts.tolist() and resumed.episodes == 30
     np.testing.assert_array_equal(resumed.sums, by_messages.sums)
     assert [t.table.tolist() for t in resumed.tables] == [t.table.tolist() for t in tables]
-    assert play(resumed, 50, means, noise=150.0) == play(by_messages, 50, means, noise=150.0)
+    # its draws follow the episodes it has learned, not the caller's numbers (a resumed node's simulation counts
+    # from 0 again): resumed, it goes on as if it had not stopped
+    assert play(resumed, 50, means, noise=150.0) == play(by_messages, 50, means, noise=150.0, first=30)
     assert ModeTableBandit.load(tmp_path / "bandit.npz", seed=6).seed == 6
 
 

@@ -215,6 +215,16 @@ def test_hopper_launch_learn_learns_online_and_leaves_a_checkpoint_shaped_by_set
     assert int(float(q.settings["online_episodes_seen"])) == 3
 
 
+def test_hopper_launch_bandit_learns_ground_s_tables_and_a_second_launch_resumes_them(tmp_path):
+    checkpoint = tmp_path / "bandit.npz"
+    for launched, expected in ((1, "table bandit from"), (2, "table bandit resumed from checkpoint")):
+        with hopper_launch(tmp_path, {}, "--bandit", str(checkpoint), "--episodes", "1") as (launch, _config, _):
+            output, _ = launch.communicate(timeout=180)
+        assert launch.returncode == 0, output[-3000:]
+        assert expected in output, output[-3000:]
+        assert ModeTableBandit.load(checkpoint).episodes == launched  # saved after every episode
+    assert "training continues from start 1" in output  # the second launch plays the next training episode
+
 def test_a_diverging_learner_stops_the_graph_with_one_line_and_leaves_its_checkpoint_as_it_was(tmp_path):
     """A checkpoint whose Q_i are already huge (finite: a valid file) resumed with an update that overshoots
     (alpha 1000, no step cap): within a few bounds an update would overflow. The scheduler refuses it, says why

@@ -3,7 +3,8 @@
 ros2cli and launch cannot be installed from the PyPI wheels, so this command provides what a user needs:
 
     hopper launch [--config F] [--mode lockstep|realtime] [--episodes N] [--record [FILE]] [--plot] [--gui]
-                  [--respawn] [--learn [CHECKPOINT]] [--set NODE.NAME=VALUE ...]
+                  [--respawn] [--learn [CHECKPOINT]] [--bandit [CHECKPOINT]] [--schedule [FILE]]
+                  [--scenario NAME] [--set NODE.NAME=VALUE ...]
     hopper demo [--hops N] [--learn [CHECKPOINT]] [--schedule [FILE]] [--scenario NAME] [--set ...]
                                       (also leaves runs/<timestamp>/: bag, plots, summary, and the checkpoint
                                        of a bare --learn)
@@ -86,8 +87,16 @@ def _node_args(args: argparse.Namespace) -> dict[str, list[str]]:
         scheduler += ["-p", "policy:=learning", "-p", f"checkpoint_path:={checkpoint}"]
     if getattr(args, "schedule", None) is not None:  # a learned schedule chooses the gains of every bound
         scheduler += ["-p", "policy:=schedule", "-p", f"schedule_file:={schedule_path(args.schedule)}"]
-    if getattr(args, "scenario", None):
-        sim_extra, controller_extra = scenario_args(args.scenario, getattr(args, "mode", None) or "lockstep")
+    bandit = getattr(args, "bandit", None)
+    if bandit is not None:  # one of ground's mode tables per episode, learned online on the training episodes
+        checkpoint = Path(bandit).expanduser().absolute()
+        sim += ["-p", "conditions:=train", "-p", "scenario_split:=train",
+                *_continued_starts(checkpoint, _bandit_episodes)]
+        scheduler += ["-p", "policy:=table_bandit", "-p", f"bandit_file:={SHIPPED_BANDIT}",
+                      "-p", f"checkpoint_path:={checkpoint}"]
+    scenario = getattr(args, "scenario", None) or ("ground" if bandit is not None else None)
+    if scenario:
+        sim_extra, controller_extra = scenario_args(scenario, getattr(args, "mode", None) or "lockstep")
         sim += sim_extra
         controller += controller_extra
     for text in getattr(args, "set", None) or []:
@@ -129,19 +138,39 @@ def scenario_args(name: str, mode: str) -> tuple[list[str], list[str]]:
     return ["-p", f"scenario:={value}"], (["-p", "cmd_vel_mode:=stamped"] if stamped else [])
 
 
-def _continued_starts(checkpoint: Path) -> list[str]:
+def _continued_starts(checkpoint: Path, episodes_in: Callable[[Path], int | None] | None = None) -> list[str]:
     """A resumed learner goes on with the training starts after the ones it has seen: the simulation's
-    ``first_condition`` is the number of episodes the checkpoint's learner has begun (a ``--set`` still wins)."""
+    ``first_condition`` is the number of episodes the checkpoint's learner has begun (``episodes_in``; default:
+    the online learner's), a ``--set`` still wins."""
     if not checkpoint.is_file():
         return []
-    from hopper_core.learning.online import OnlineLearner
+    if episodes_in is None:
+        from hopper_core.learning.online import OnlineLearner
 
-    seen = OnlineLearner.episodes_in(checkpoint)
+        episodes_in = OnlineLearner.episodes_in
+    seen = episodes_in(checkpoint)
     if not seen:  # not a readable checkpoint: the scheduler says why and starts over, from the first start
         return []
     print(f"[launch] {checkpoint}: its learner has begun {seen} episodes; training continues from start {seen}",
           flush=True)
     return ["-p", f"first_condition:={seen}"]
+
+
+def _bandit_episodes(checkpoint: Path) -> int | None:
+    """The episodes a table bandit's checkpoint has learned from (None: not a readable one)."""
+    from hopper_core.learning.qfunction import QFileError
+    from hopper_core.learning.table_bandit import ModeTableBandit
+
+    try:
+        return ModeTableBandit.load(checkpoint).episodes
+    except QFileError:
+        return None
+
+
+SHIPPED_BANDIT = Path(__file__).parent / "schedules" / "ground-bandit.npz"
+"""``hopper launch --bandit``'s tables: ground's four (tools/bandit_tables.py)."""
+BANDIT_CHECKPOINT = "table_bandit.npz"
+"""Where ``hopper launch --bandit`` checkpoints without a path: the current folder, so that a restart resumes it."""
 
 
 LAUNCH_CHECKPOINT = "online_q.npz"
@@ -551,6 +580,11 @@ def parser() -> argparse.ArgumentParser:
     launch.add_argument("--respawn", action="store_true", help="restart a node that dies (reported with its exit "
                         "code) instead of stopping the graph")
     _add_overrides(launch)
+    launch.add_argument("--bandit", nargs="?", const=BANDIT_CHECKPOINT, metavar="CHECKPOINT",
+                        help="learn online which of ground's mode tables to play, one per episode (scheduler policy "
+                        "table_bandit over the shipped schedules/ground-bandit.npz; the simulation on the training "
+                        "episodes of ground, or of --scenario), checkpointing to CHECKPOINT (default "
+                        f"{BANDIT_CHECKPOINT}; resumed if it exists, with the training episodes that follow)")
     launch.set_defaults(func=cmd_launch)
 
     demo = sub.add_parser("demo", help="launch headless, print a per-hop table from /hopper/bound, stop")

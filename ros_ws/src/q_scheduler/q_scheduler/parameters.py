@@ -29,8 +29,8 @@ PARAMS = [
     ParamSpec("kp_att", HAND_TUNED.kp_att, "fixed policy: stance attitude gain, 1/s", *GAIN_RANGES["kp_att"]),
     ParamSpec("kd_att", HAND_TUNED.kd_att, "fixed policy: stance attitude rate gain", *GAIN_RANGES["kd_att"]),
     ParamSpec("seed", 0, "random policy: seed (episode e draws from (seed, e)); learning: seed of the learner's "
-              "generator (warm-up noise, exploration, ties, K-means); table_bandit started from bandit_file: episode "
-              "e's Thompson draw is from (seed, e)", 0, 2**31 - 1),
+              "generator (warm-up noise, exploration, ties, K-means); table_bandit started from bandit_file: the "
+              "Thompson draw after n episodes learned is from (seed, n)", 0, 2**31 - 1),
     ParamSpec("algorithm", D.algorithm, "learning: sarsa (on-policy) or q_learning (off-policy)",
               choices=ALGORITHMS),
     ParamSpec("epsilon", D.epsilon, "learning: exploration rate of the first learning episode", 0.0, 1.0),

@@ -10,7 +10,7 @@ Returns are the episode's summed bound rewards (not the score per 500 steps): ``
 those units (ground's 800-step episodes: the best fixed gains return about 548, a fall's spread about 240).
 
 Gaussian Thompson sampling (Thompson 1933; Russo et al. 2018): each table's mean return has a normal posterior with
-the known noise ``noise_sd``; each episode plays the table of the largest draw.
+the known noise ``noise_sd``; each episode plays the table of the largest draw, seeded by (seed, episodes learned).
 """
 
 
@@ -90,9 +90,11 @@ class ModeTableBandit(LookaheadPolicy):
 
     # --- GainsPolicy: one table for a whole episode, its return summed from the bounds ---
     def begin_episode(self, episode: int) -> None:
+        """Draw the episode's table: the n-th episode learned from draws from (seed, n), whatever the caller numbers
+        its episodes (a resumed node's simulation counts from 0 again), so a resumed bandit goes on drawing anew."""
         self.finish_episode()
         mean, sd = self.posterior()
-        draw = mean + sd * np.random.default_rng([self.seed, episode]).standard_normal(len(mean))
+        draw = mean + sd * np.random.default_rng([self.seed, self.episodes]).standard_normal(len(mean))
         self.current = int(np.argmax(draw))
         self._return.start()
 
