@@ -38,7 +38,7 @@ from hopper_ros import interfaces as hi
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO_ROOT))
-from tests.integration.graph_harness import running_graph  # noqa: E402
+from tests.integration.graph_harness import running_graph, training_episodes  # noqa: E402
 
 PRIOR_RETURN = 450.0  # the node's default retune_prior_return
 SHIPPED_BANDIT = Path(hopper_bringup.__file__).parent / "schedules" / "ground-bandit.npz"
@@ -72,10 +72,7 @@ def graph_returns(policy: str, scenario: str, episodes: int, checkpoint: Path) -
                 print(f"  {len(returns)} episodes, mean of the last 20 {np.mean(list(returns.values())[-20:]):.1f}",
                       flush=True)
 
-    overrides = {"hopper_sim": {"episodes": episodes, "scenario": scenario, "scenario_split": "train",
-                                "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
-                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
-                 "q_scheduler": {**SCHEDULER[policy], "checkpoint_path": str(checkpoint)}}
+    overrides = training_episodes(scenario, episodes, {**SCHEDULER[policy], "checkpoint_path": str(checkpoint)})
     start = time.monotonic()
     with running_graph(overrides) as (_graph, observer, _):
         observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC, on_bound, hi.BOUND_QOS)

@@ -83,6 +83,16 @@ def reserved_domain() -> Iterator[int]:
     raise RuntimeError("no free ROS domain id")
 
 
+def training_episodes(scenario: str, episodes: int, scheduler: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Overrides of a lockstep run of ``episodes`` of a scenario's training split (episode e is the split's episode
+    e, as ``Scenario.episode("train", e)`` in-process), the controller pairing its stamped commands, patient
+    timeouts for a loaded machine, and these scheduler parameters."""
+    return {"hopper_sim": {"episodes": episodes, "scenario": scenario, "scenario_split": "train",
+                           "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
+            "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
+            "q_scheduler": dict(scheduler)}
+
+
 def write_config(directory: Path, overrides: dict[str, dict[str, Any]]) -> Path:
     """The default config with some parameters changed, as a new YAML file."""
     config = yaml.safe_load(default_config_path().read_text())

@@ -27,7 +27,16 @@ from hopper_core.task.episode import run_episode
 from hopper_core.task.scenarios import SCENARIOS, Scenario
 from hopper_ros import interfaces as hi
 
-from .graph_harness import NodeOutput, Observer, hopper_launch, launch_env, reserved_domain, running_graph, wait_for
+from .graph_harness import (
+    NodeOutput,
+    Observer,
+    hopper_launch,
+    launch_env,
+    reserved_domain,
+    running_graph,
+    training_episodes,
+    wait_for,
+)
 
 pytestmark = pytest.mark.integration
 SHIPPED_BANDIT = Path(hopper_bringup.__file__).parent / "schedules" / "ground-bandit.npz"
@@ -263,6 +272,23 @@ def test_a_resumed_hopper_launch_learn_continues_with_the_training_starts_it_has
     assert int(float(RBFQFunction.load(checkpoint).settings["online_episodes_seen"])) == 4
 
 
+def episodes_learned(overrides: dict, episodes: int, checkpoint: Path, load) -> tuple[list[str], list[hi.BoundMessage],
+                                                                                    list[np.ndarray]]:
+    """Run the graph until ``episodes`` have ended and the checkpoint (read by ``load``) has learned them all: the
+    nodes' output, every /hopper/bound message and every /hopper/scheduler/q_values table."""
+    bounds: list[hi.BoundMessage] = []
+    beliefs: list[np.ndarray] = []
+    with running_graph(overrides) as (graph, observer, _):
+        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
+                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
+        observer.node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
+                                          lambda m: beliefs.append(hi.msg_to_q_values(m)[1]), hi.Q_VALUES_QOS)
+        observer.start_sim()
+        observer.wait_for(lambda: sum(b.done for b in bounds) >= episodes, 240, f"{episodes} episodes")
+        observer.wait_for(lambda: checkpoint.exists() and load(checkpoint).episodes >= episodes, 30,
+                          "the checkpoint of the last episode")
+    return graph.output, bounds, beliefs  # the output after the graph stopped: its shutdown's too
+
 def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
     short = Scenario("short", seed=3, duration_s=4.0, command_speed=(0.2, 0.5), tilt_sd_deg=4.0)  # >= 7 bounds
     path = tmp_path / "short.yaml"
@@ -276,25 +302,11 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     baseline = StartBaseline.fit(releases, 600.0 - 800.0 * np.hypot(releases[:, 2], releases[:, 3]) ** 2)
     baseline_file = baseline.save(tmp_path / "start_baseline.json")
     episodes = 4
-    overrides = {"hopper_sim": {"episodes": episodes, "scenario": str(path), "scenario_split": "train",
-                                "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
-                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
-                 "q_scheduler": {"policy": "retune", "checkpoint_path": str(checkpoint),
-                                 "retune_prior_return": 600.0, "retune_change_threshold": 5.0,
-                                 "retune_worn_prior_file": str(worn_file),
-                                 "retune_baseline_file": str(baseline_file)}}
-    bounds: list[hi.BoundMessage] = []
-    beliefs: list[np.ndarray] = []
-    with running_graph(overrides) as (graph, observer, _):
-        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
-                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
-        observer.node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
-                                          lambda m: beliefs.append(np.array(m.data[1:]).reshape(-1, 5)),
-                                          hi.Q_VALUES_QOS)
-        observer.start_sim()
-        observer.wait_for(lambda: sum(b.done for b in bounds) >= episodes, 240, f"{episodes} episodes")
-        observer.wait_for(lambda: checkpoint.exists() and EpisodeRetuner.load(checkpoint).episodes >= episodes, 30,
-                          "the checkpoint of the last episode")
+    overrides = training_episodes(str(path), episodes, {
+        "policy": "retune", "checkpoint_path": str(checkpoint), "retune_prior_return": 600.0,
+        "retune_change_threshold": 5.0, "retune_worn_prior_file": str(worn_file),
+        "retune_baseline_file": str(baseline_file)})
+    output, bounds, beliefs = episodes_learned(overrides, episodes, checkpoint, EpisodeRetuner.load)
     per_episode = [{b.gains for b in bounds if b.episode == e and (b.bound > 0 or b.done)} for e in range(episodes)]
     assert all(len(g) == 1 for g in per_episode)  # one gain vector for a whole episode
     reference = EpisodeRetuner([(HAND_TUNED, 600.0)], RetuneConfig(change_threshold=5.0),
@@ -321,7 +333,7 @@ def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and
     np.testing.assert_array_equal(saved.detector.arrays()["reference"], reference.detector.arrays()["reference"])
     chosen = {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs}
     assert chosen == set(played) and all(np.all(np.isfinite(t[:, 3])) for t in beliefs)
-    assert not any("Traceback" in line for line in graph.output)
+    assert not any("Traceback" in line for line in output)
 
 
 def test_the_table_bandit_plays_a_table_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
@@ -330,22 +342,9 @@ def test_the_table_bandit_plays_a_table_per_episode_learns_as_in_process_and_che
     the checkpoint after the last episode holds what the in-process bandit learned."""
     checkpoint = tmp_path / "bandit.npz"
     episodes = 4
-    overrides = {"hopper_sim": {"episodes": episodes, "scenario": "ground", "scenario_split": "train",
-                                "conditions": "train", "command_timeout_s": 30.0, "gains_timeout_s": 30.0},
-                 "raibert_controller": {"gains_timeout_s": 30.0, "cmd_vel_mode": "stamped"},
-                 "q_scheduler": {"policy": "table_bandit", "bandit_file": str(SHIPPED_BANDIT), "seed": 0,
-                                 "checkpoint_path": str(checkpoint)}}
-    bounds: list[hi.BoundMessage] = []
-    beliefs: list[np.ndarray] = []
-    with running_graph(overrides) as (graph, observer, _):
-        observer.node.create_subscription(Float64MultiArray, hi.BOUND_TOPIC,
-                                          lambda m: bounds.append(hi.BoundMessage.from_msg(m)), hi.BOUND_QOS)
-        observer.node.create_subscription(Float64MultiArray, hi.Q_VALUES_TOPIC,
-                                          lambda m: beliefs.append(hi.msg_to_q_values(m)[1]), hi.Q_VALUES_QOS)
-        observer.start_sim()
-        observer.wait_for(lambda: sum(b.done for b in bounds) >= episodes, 240, f"{episodes} episodes")
-        observer.wait_for(lambda: checkpoint.exists() and ModeTableBandit.load(checkpoint).episodes >= episodes, 30,
-                          "the checkpoint of the last episode")
+    overrides = training_episodes("ground", episodes, {"policy": "table_bandit", "bandit_file": str(SHIPPED_BANDIT),
+                                                       "seed": 0, "checkpoint_path": str(checkpoint)})
+    output, bounds, beliefs = episodes_learned(overrides, episodes, checkpoint, ModeTableBandit.load)
     reference = ModeTableBandit.load(SHIPPED_BANDIT, seed=0)
     tables = []
     for e in range(episodes):
@@ -367,5 +366,5 @@ def test_the_table_bandit_plays_a_table_per_episode_learns_as_in_process_and_che
     np.testing.assert_allclose(beliefs[-1][:, 3], believed, rtol=1e-12)
     assert {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs} == \
         {b.gains for b in bounds if b.bound > 0 or b.done}
-    assert not any("Traceback" in line for line in graph.output)
+    assert not any("Traceback" in line for line in output)
 
