@@ -9,7 +9,7 @@ PACKAGES := $(addprefix ros_ws/src/,hopper_core hopper_experiments hopper_ros ho
 PACKAGE_FILES := $(wildcard $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml))
 PIP := $(PY) -m pip --disable-pip-version-check --no-input -q
 
-.PHONY: demo test bench reproduce wear headroom learn imitate modes adapt lint urdf lock clean venv
+.PHONY: demo test bench reproduce wear headroom learn imitate modes bandit adapt lint urdf lock clean venv
 
 venv: $(STAMP)
 
@@ -65,6 +65,14 @@ imitate: $(STAMP)
 modes: $(STAMP)
 	$(VENV)/bin/hopper learn --learner modes --scenarios ground --out results/scenarios \
 		--save-schedules ros_ws/src/hopper_bringup/hopper_bringup/schedules
+
+# Online, for a fast context: a bandit over ground's designed mode tables (the best fixed gains, and k_foot 0.04, 0.02
+# or 0 before a patch), one table per episode by Thompson sampling; 5 seeds each learn on 400 training episodes of
+# their own in order, paired with the best fixed gains, and ship their greedy table, looked up in every table's one
+# run of the 300 held-out episodes (and at 100 and 200 episodes: the learning curve). Its entry of learning.json;
+# the runs are kept in results/cache/learn. About 8 min from an empty cache on 2 cores.
+bandit: $(STAMP)
+	$(VENV)/bin/hopper learn --learner table_bandit --scenarios ground --out results/scenarios
 
 # Retuning under wear by GP-UCB over episodes, against the unchanged gains and the best retune: results/adaptation/.
 adapt: $(STAMP)

@@ -18,8 +18,8 @@ ros2cli and launch cannot be installed from the PyPI wheels, so this command pro
     hopper reproduce [--quick] [--seeds N] [--out DIR]   (the report's batch experiments, no ROS)
     hopper wear [--quick] [--seeds N] [--out DIR]        (adaptation under wear, no ROS)
     hopper headroom [--quick] [--scenarios A,B] [--out DIR]  (what a schedule could win per scenario, no ROS)
-    hopper learn [--quick] [--learner tree_fqi|imitation] [--scenarios A,B] [--seeds N] [--oracle-episodes N]
-                 [--save-schedules DIR]  (learned schedules, no ROS)
+    hopper learn [--quick] [--learner tree_fqi|imitation|modes|table_bandit] [--scenarios A,B] [--seeds N]
+                 [--oracle-episodes N] [--save-schedules DIR]  (learned schedules, no ROS)
     hopper adapt [--quick] [--profiles A,B] [--seeds N] [--no-worn-prior]  (retuning under wear by GP-UCB, no ROS)
     hopper render [--out F.gif] [--seconds S] ...        (a GIF of an episode, headless, no ROS)
 """

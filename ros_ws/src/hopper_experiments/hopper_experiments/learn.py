@@ -32,6 +32,7 @@ from hopper_experiments.stats import bootstrap_ci
 if TYPE_CHECKING:
     from hopper_experiments.imitation import ImitationConfig
     from hopper_experiments.modes import ModesConfig
+    from hopper_experiments.table_bandit import TableBanditConfig
 
 
 @dataclass(frozen=True)
@@ -140,21 +141,23 @@ def measure(name: str, headroom: dict[str, Any], config: LearnConfig, workers: i
         "per_seed_choice": chosen}}}
 
 
-LEARNERS = ("tree_fqi", "imitation", "modes")
+LEARNERS = ("tree_fqi", "imitation", "modes", "table_bandit")
 
 
 def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, schedules: Path | None = None,
         cache: Path | None = None) -> dict[str, Any]:
     """Measure one learner (tree FQI for a :class:`LearnConfig`, the oracle's imitation for an
-    ``ImitationConfig``, the told modes' schedule for a ``ModesConfig``) on its scenarios; its entries of
+    ``ImitationConfig``, the told modes' schedule for a ``ModesConfig``, the online bandit over designed mode
+    tables for a ``TableBanditConfig``) on its scenarios; its entries of
     ``learning.json`` are replaced, the other learners' kept. The file is written after each scenario: a stopped
     run keeps what it measured."""
-    from hopper_experiments import imitation, modes
+    from hopper_experiments import imitation, modes, table_bandit
 
     start = time.perf_counter()
     headroom = json.loads(headroom_path.read_text())["scenarios"]
     learner = ("imitation" if isinstance(config, imitation.ImitationConfig)
-               else "modes" if isinstance(config, modes.ModesConfig) else "tree_fqi")
+               else "modes" if isinstance(config, modes.ModesConfig)
+               else "table_bandit" if isinstance(config, table_bandit.TableBanditConfig) else "tree_fqi")
     path = out_dir / "learning.json"
     summary = json.loads(path.read_text()) if path.is_file() else {"scenarios": {}}
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -163,6 +166,8 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
             r = imitation.measure(name, headroom[name], config, workers, cache, schedules)
         elif learner == "modes":
             r = modes.measure(name, headroom[name], config, workers, schedules)
+        elif learner == "table_bandit":
+            r = table_bandit.measure(name, headroom[name], config, workers, cache)
         else:
             r = measure(name, headroom[name], config, workers, schedules)["learners"]["tree_fqi"]
         summary["scenarios"].setdefault(name, {"learners": {}})["learners"][learner] = r
@@ -184,17 +189,20 @@ def run(config: Any, headroom_path: Path, out_dir: Path, workers: int = 0, sched
 
 
 def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace
-              ) -> LearnConfig | ImitationConfig | ModesConfig:
+              ) -> LearnConfig | ImitationConfig | ModesConfig | TableBanditConfig:
     """The learner's default or ``--quick`` config with the command line's scenarios, seeds and oracle episodes;
     a bad value exits with a usage error (code 2) naming it."""
     from hopper_experiments.imitation import ImitationConfig
     from hopper_experiments.modes import MODE_TESTS, ModesConfig
+    from hopper_experiments.table_bandit import BANDIT_TESTS, TableBanditConfig
 
-    kind = {"imitation": ImitationConfig, "modes": ModesConfig}.get(args.learner, LearnConfig)
+    kind = {"imitation": ImitationConfig, "modes": ModesConfig, "table_bandit": TableBanditConfig}.get(
+        args.learner, LearnConfig)
     config = kind.quick() if args.quick else kind()
     if args.scenarios:
-        modes = args.learner == "modes"
-        scenarios, what = (MODE_TESTS, "scenario with told modes") if modes else (SCENARIOS, "scenario")
+        scenarios, what = {"modes": (MODE_TESTS, "scenario with told modes"),
+                           "table_bandit": (BANDIT_TESTS, "scenario with designed mode tables")}.get(
+            args.learner, (SCENARIOS, "scenario"))
         config = replace(config, scenarios=known_names(parser, args.scenarios, scenarios, what))
     if args.first_seed < 0:
         parser.error(f"--first-seed must be 0 or more, not {args.first_seed}")
@@ -206,6 +214,9 @@ def config_of(parser: argparse.ArgumentParser, args: argparse.Namespace
         if args.learner != "imitation":
             parser.error("--oracle-episodes is an option of --learner imitation")
         config = replace(config, oracle_episodes=at_least_one(parser, "--oracle-episodes", args.oracle_episodes))
+    if args.save_schedules is not None and args.learner == "table_bandit":
+        parser.error("--save-schedules is not an option of --learner table_bandit (it ships one of its designed "
+                     "tables: learning.json names each seed's)")
     return config
 
 
@@ -214,8 +225,9 @@ def parser_of() -> argparse.ArgumentParser:
     parser.add_argument("--headroom", type=Path, default=Path("results/scenarios/headroom.json"))
     parser.add_argument("--out", type=Path, default=Path("results/scenarios"))
     parser.add_argument("--learner", choices=LEARNERS, default="tree_fqi",
-                        help="tree_fqi (from exploration episodes), imitation (of the per-bound oracle) or modes "
-                        "(gains per told context mode, searched on training episodes)")
+                        help="tree_fqi (from exploration episodes), imitation (of the per-bound oracle), modes "
+                        "(gains per told context mode, searched on training episodes) or table_bandit (online: "
+                        "one designed mode table per episode by Thompson sampling)")
     parser.add_argument("--scenarios", help="comma-separated (default: the five that qualify)")
     parser.add_argument("--seeds", type=int, help="training seeds (default 5)")
     parser.add_argument("--first-seed", type=int, default=0, metavar="K",
@@ -225,7 +237,7 @@ def parser_of() -> argparse.ArgumentParser:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--cache", type=Path, default=Path("results/cache/learn"),
-                        help="where the oracle's episodes are kept (imitation)")
+                        help="where the oracle's episodes (imitation) or the bandit's runs (table_bandit) are kept")
     parser.add_argument("--no-cache", action="store_true")
     add_backend_options(parser)
     parser.add_argument("--save-schedules", type=Path, metavar="DIR",
