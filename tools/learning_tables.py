@@ -90,7 +90,8 @@ def modes_table() -> str:
     return "\n".join(rows)
 
 
-LEARNER_LABELS = {"tree_fqi": "tree FQI", "imitation": "the oracle's imitation", "modes": "told modes"}
+LEARNER_LABELS = {"tree_fqi": "tree FQI", "imitation": "the oracle's imitation", "modes": "told modes",
+                  "table_bandit": "online table bandit"}
 
 
 def luck_free(name: str) -> tuple[float, float] | None:
@@ -123,6 +124,41 @@ def target_table() -> str:
                     f"| {'n/a' if free is None else format(free[0], '.1f')} "
                     f"| {number(None if free is None else (f['atr'] - free[1]) / free[0])} |")
     return "\n".join(rows)
+
+
+def paired(f: dict, prefix: str = "diff_vs_best_fixed") -> str:
+    """A paired difference with its CI (the learners' fields, or a block's ``diff``, ``ci_low``, ``ci_high``)."""
+    low, high = (f"{prefix}_ci_low", f"{prefix}_ci_high") if prefix != "diff" else ("ci_low", "ci_high")
+    return f"{f[prefix]:+.1f} [{f[low]:.1f}, {f[high]:.1f}]"
+
+
+def bandit_table() -> str:
+    """The online table bandit's rows (``hopper learn --learner table_bandit``): the shipped tables held out against
+    both yardsticks of the target table, the learning curve held out, and the figures while learning."""
+    learning = json.loads((ROOT / "results/scenarios/learning.json").read_text())
+    rows = ["| scenario | shipped table per seed | minus best fixed, paired | falls per seed (best fixed's) "
+            "| captured, like for like | captured, luck-free | held out, greedy after | while learning, paired "
+            "| while learning, by block | budget, episodes | wall time, min |",
+            "|---|---|---:|---:|---:|---:|---|---:|---|---:|---:|"]
+    own = []
+    for name, r in learning["scenarios"].items():
+        if "table_bandit" not in r["learners"]:
+            continue
+        f = r["learners"]["table_bandit"]
+        whole, free = oracle_gap_all(name), luck_free(name)
+        curve = "; ".join(f"{n}: {paired(c)}" for n, c in f["heldout_at_checkpoints"].items())
+        learning_now = f["while_learning"]
+        blocks = "; ".join(f"{b['episodes']}: {paired(b, 'diff')}" for b in learning_now["by_block"])
+        rows.append(f"| {name} | {', '.join(map(str, f['per_seed_shipped_table']))} | {paired(f)} "
+                    f"| {f['falls']:.1f} ({f['falls_best_fixed']}) "
+                    f"| {number(None if whole is None else f['diff_vs_best_fixed'] / whole)} "
+                    f"| {number(None if free is None else (f['atr'] - free[1]) / free[0])} | {curve} "
+                    f"| {paired(learning_now, 'diff')} ({learning_now['falls']} falls, best fixed "
+                    f"{learning_now['falls_best_fixed']}) | {blocks} | {f['training_episodes']} "
+                    f"| {f['wall_s'] / 60:.1f} |")
+        own.append(f"{name}: " + "; ".join(f"table {i} ({t['label']}) {paired(t, 'diff')}, {t['falls']} falls"
+                                           for i, t in enumerate(f["tables_heldout"])))
+    return "\n".join(rows) + ("\n\nThe tables alone, held out: " + "\n".join(own) if own else "")
 
 
 def number(value: float | None) -> str:
@@ -164,5 +200,7 @@ if __name__ == "__main__":
     print(modes_table())
     print()
     print(target_table())
+    print()
+    print(bandit_table())
     print()
     print(adaptation_table())
