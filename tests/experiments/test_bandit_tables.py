@@ -1,4 +1,4 @@
-"""tools/bandit_tables.py: the table bandit's starting file, and the shipped one is what its command writes."""
+"""The table bandit's starting file (tools/bandit_tables.py): the shipped one is what its command writes."""
 
 import json
 from pathlib import Path
@@ -8,6 +8,7 @@ import pytest
 
 import hopper_bringup
 from hopper_core.learning.table_bandit import ModeTableBandit
+from hopper_experiments.table_bandit import starting_bandit
 
 from .tools_loader import tool
 
@@ -17,7 +18,8 @@ SHIPPED = Path(hopper_bringup.__file__).parent / "schedules" / "ground-bandit.np
 
 def test_the_shipped_ground_tables_are_what_the_tool_writes_from_the_headroom(tmp_path):
     headroom = json.loads((REPO / "results" / "scenarios" / "headroom.json").read_text())["scenarios"]["ground"]
-    written = ModeTableBandit.load(tool("bandit_tables").starting_bandit("ground", headroom).save(tmp_path / "b.npz"))
+    tool("bandit_tables")  # importable
+    written = ModeTableBandit.load(starting_bandit("ground", headroom).save(tmp_path / "b.npz"))
     shipped = ModeTableBandit.load(SHIPPED)
     assert [t.table.tolist() for t in shipped.tables] == [t.table.tolist() for t in written.tables]
     assert (shipped.prior_mean, shipped.prior_episodes, shipped.noise_sd) == \
@@ -32,4 +34,4 @@ def test_the_shipped_ground_tables_are_what_the_tool_writes_from_the_headroom(tm
 
 def test_a_scenario_without_designed_tables_is_refused_by_name():
     with pytest.raises(ValueError, match="no designed tables for scenario 'speed'"):
-        tool("bandit_tables").starting_bandit("speed", {})
+        starting_bandit("speed", {})

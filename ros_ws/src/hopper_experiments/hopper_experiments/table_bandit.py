@@ -6,10 +6,11 @@ tables (:func:`~hopper_core.learning.table_bandit.level_tables`: the best fixed 
 patch 0.15-0.6 m ahead) learns ONLINE, in order, on ``train_episodes`` episodes of the scenario's training split of
 its own (:data:`TRAIN_FROM` + :data:`PER_SEED` x seed on: disjoint from the other seeds', and from tree FQI's and the
 mode search's 10,000-50,239, the imitation's 50,000-64,079 and the bandit probe's 80,000-80,399 of docs/learning.md),
-each episode ``k`` of the range played with ``run_episode(..., episode=k)`` (so its Thompson draw is seeded by
-(seed, k)), paired with the best fixed gains on the same episodes. Its prior: every table at the best fixed gains'
-held-out level of ``make headroom`` (``atr_best_fixed``, a score per 500 steps) turned into the scenario's return
-units (x the scenario's reward steps / 500: ground's 800-step episodes), worth ``prior_episodes`` episodes.
+each episode ``k`` of the range played with ``run_episode(..., episode=k)`` (its Thompson draw is seeded by the
+seed and the episodes it has learned from, 0 to 399), paired with the best fixed gains on the same episodes. Its
+prior: every table at the best fixed gains' held-out level of ``make headroom`` (``atr_best_fixed``, a score per 500
+steps) turned into the scenario's return units (x the scenario's reward steps / 500: ground's 800-step episodes),
+worth ``prior_episodes`` episodes.
 
 What ships is the greedy table after the last training episode. Every designed table plays the held-out episodes
 once (as do the best fixed gains, which table 0 equals: checked on every held-out episode and recorded), so a seed's
@@ -135,6 +136,17 @@ def table_label(k_foot: float | None, modes: tuple[int, ...]) -> str:
 def prior_mean(scenario: Scenario, headroom: dict[str, Any]) -> float:
     """The best fixed gains' held-out score (per 500 steps) in the scenario's return units."""
     return float(headroom["atr_best_fixed"]) * scenario.steps / EPISODE_STEPS
+
+
+def starting_bandit(name: str, headroom: dict[str, Any], config: TableBanditConfig = TableBanditConfig(),
+                    seed: int = 0) -> ModeTableBandit:
+    """A bandit over scenario ``name``'s designed tables that has learned nothing (``headroom``: its entry of
+    headroom.json): what each seed starts from here, and the node's ``bandit_file`` (tools/bandit_tables.py)."""
+    if name not in BANDIT_TESTS:
+        raise ValueError(f"the table bandit has no designed tables for scenario {name!r} (it has "
+                         f"{', '.join(BANDIT_TESTS)})")
+    return ModeTableBandit(tables_of(name, Gains(**headroom["best_fixed_gains"]), config),
+                           prior_mean(SCENARIOS[name], headroom), config.prior_episodes, config.noise_sd, seed)
 
 
 def _outcomes(results: list) -> dict[str, list]:
