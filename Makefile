@@ -70,8 +70,8 @@ modes: $(STAMP)
 # or 0 before a patch), one table per episode by Thompson sampling; 5 seeds each learn on 400 training episodes of
 # their own in order, paired with the best fixed gains, and ship their greedy table, looked up in every table's one
 # run of the 300 held-out episodes (and at 100 and 200 episodes: the learning curve). Its entry of learning.json;
-# the runs are kept in results/cache/learn. From an empty cache 14.5 min here beside another job (1,145 CPU-s:
-# about 10 min on two free cores); from the cache, seconds.
+# the runs are kept in results/cache/learn. From an empty cache 9.8 min here on two otherwise idle cores; from the
+# cache, seconds.
 bandit: $(STAMP)
 	$(VENV)/bin/hopper learn --learner table_bandit --scenarios ground --out results/scenarios
 
