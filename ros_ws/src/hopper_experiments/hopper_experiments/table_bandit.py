@@ -122,8 +122,17 @@ def first_episode(seed: int) -> int:
     return TRAIN_FROM + PER_SEED * seed
 
 
+def designed_tests(name: str) -> tuple:
+    """The told modes of scenario ``name``'s designed tables; a scenario without them is refused by name."""
+    if name not in BANDIT_TESTS:
+        raise ValueError(f"the table bandit has no designed tables for scenario {name!r} (it has "
+                         f"{', '.join(BANDIT_TESTS)})")
+    return BANDIT_TESTS[name]
+
+
 def tables_of(name: str, best: Gains, config: TableBanditConfig) -> list[ModeSchedule]:
-    tests = BANDIT_TESTS[name]
+    """Scenario ``name``'s designed tables around the best fixed gains ``best``."""
+    tests = designed_tests(name)
     if max(config.modes) >= 1 << len(tests):
         raise ValueError(f"TableBanditConfig.modes: {name} has {1 << len(tests)} modes, got {config.modes!r}")
     return level_tables(tests, best, config.modes, config.k_foot_levels)
@@ -142,9 +151,7 @@ def starting_bandit(name: str, headroom: dict[str, Any], config: TableBanditConf
                     seed: int = 0) -> ModeTableBandit:
     """A bandit over scenario ``name``'s designed tables that has learned nothing (``headroom``: its entry of
     headroom.json): what each seed starts from here, and the node's ``bandit_file`` (tools/bandit_tables.py)."""
-    if name not in BANDIT_TESTS:
-        raise ValueError(f"the table bandit has no designed tables for scenario {name!r} (it has "
-                         f"{', '.join(BANDIT_TESTS)})")
+    designed_tests(name)
     return ModeTableBandit(tables_of(name, Gains(**headroom["best_fixed_gains"]), config),
                            prior_mean(SCENARIOS[name], headroom), config.prior_episodes, config.noise_sd, seed)
 
@@ -207,9 +214,7 @@ def measure(name: str, headroom: dict[str, Any], config: TableBanditConfig, work
             cache: Path | None = None) -> dict[str, Any]:
     """The table bandit's entry of ``learning.json`` for one scenario (the other learners' fields, and the learning
     curve: held out at each checkpoint, and while learning per block)."""
-    if name not in BANDIT_TESTS:
-        raise ValueError(f"the table bandit has no designed tables for scenario {name!r} (it has "
-                         f"{', '.join(BANDIT_TESTS)})")
+    designed_tests(name)
     start = time.perf_counter()
     scenario, best = SCENARIOS[name], Gains(**headroom["best_fixed_gains"])
     tables = tables_of(name, best, config)
