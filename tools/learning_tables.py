@@ -103,6 +103,12 @@ def luck_free(name: str) -> tuple[float, float] | None:
                                         oracle["nudged_best_fixed_atr"])
 
 
+def paired(f: dict, prefix: str = "diff_vs_best_fixed") -> str:
+    """A paired difference with its CI (the learners' fields, or a block's ``diff``, ``ci_low``, ``ci_high``)."""
+    low, high = (f"{prefix}_ci_low", f"{prefix}_ci_high") if prefix != "diff" else ("ci_low", "ci_high")
+    return f"{f[prefix]:+.1f} [{f[low]:.1f}, {f[high]:.1f}]"
+
+
 def target_table() -> str:
     """Target 1 per scenario where the oracle ran on all 300: the learner of the largest paired gain with its CI above
     0, against the oracle's gap (the issue's formula, like for like) and against the gap its nudged choices keep."""
@@ -118,18 +124,11 @@ def target_table() -> str:
         learner, f = max(winners.items(), key=lambda item: item[1]["diff_vs_best_fixed"])
         free = luck_free(name)
         rows.append(f"| {name} | {LEARNER_LABELS.get(learner, learner)} "
-                    f"| {f['diff_vs_best_fixed']:+.1f} [{f['diff_vs_best_fixed_ci_low']:.1f}, "
-                    f"{f['diff_vs_best_fixed_ci_high']:.1f}] | {f['training_episodes']} | {whole:.1f} "
+                    f"| {paired(f)} | {f['training_episodes']} | {whole:.1f} "
                     f"| {number(f['diff_vs_best_fixed'] / whole)} "
                     f"| {'n/a' if free is None else format(free[0], '.1f')} "
                     f"| {number(None if free is None else (f['atr'] - free[1]) / free[0])} |")
     return "\n".join(rows)
-
-
-def paired(f: dict, prefix: str = "diff_vs_best_fixed") -> str:
-    """A paired difference with its CI (the learners' fields, or a block's ``diff``, ``ci_low``, ``ci_high``)."""
-    low, high = (f"{prefix}_ci_low", f"{prefix}_ci_high") if prefix != "diff" else ("ci_low", "ci_high")
-    return f"{f[prefix]:+.1f} [{f[low]:.1f}, {f[high]:.1f}]"
 
 
 def bandit_table() -> str:
@@ -183,12 +182,9 @@ def adaptation_table(path: Path = ROOT / "results/adaptation/summary.json") -> s
         wear = ", ".join(f"{k} {v:g}" for k, v in p["wear_profile"].items())
         rows.append(f"| {name} ({wear}) | {p['return_unchanged_after']:.1f} ({p['return_hand_tuned_before']:.1f}) "
                     f"| {p['return_online_after']:.1f} | {p['return_retune_after']:.1f} ({g['k_foot']:g}, "
-                    f"{g['kp_att']:g}, {g['kd_att']:g}) | {p['diff_online_vs_unchanged']:+.1f} "
-                    f"[{p['diff_online_vs_unchanged_ci_low']:.1f}, {p['diff_online_vs_unchanged_ci_high']:.1f}] "
+                    f"{g['kp_att']:g}, {g['kd_att']:g}) | {paired(p, 'diff_online_vs_unchanged')} "
                     f"| {share(p)} | {share(p, 'fraction_of_retune_reached')} "
-                    f"| {p['pre_wear_diff_vs_hand_tuned']:+.1f} "
-                    f"[{p['pre_wear_diff_vs_hand_tuned_ci_low']:.1f}, "
-                    f"{p['pre_wear_diff_vs_hand_tuned_ci_high']:.1f}] |")
+                    f"| {paired(p, 'pre_wear_diff_vs_hand_tuned')} |")
     return "\n".join(rows) + f"\n\nWall time {summary['wall_s'] / 60:.1f} min."
 
 
