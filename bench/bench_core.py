@@ -116,7 +116,6 @@ def schedule_latency_ms(decisions: int = 2000, seed: int = 0, name: str = "demo.
     """One decision of a shipped schedule (the tree-FQI demo's: features, Q of every candidate, the choice over the
     baseline; an imitation's: features, what lies ahead if it reads it, the forest's gains; a mode schedule's: its
     tests on what it is told, a row of its table): median, p99 and the candidates (0: none)."""
-
     from hopper_core.learning.fqi import load_schedule
 
     policy = load_schedule(SCHEDULES / name)

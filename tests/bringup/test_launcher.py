@@ -116,6 +116,7 @@ def test_bandit_learns_ground_s_tables_online_on_its_training_episodes_and_a_res
                                               "-p", "first_condition:=2", "-p", "scenario:=terrain"]
     assert "has begun 2 episodes; training continues from start 2" in capsys.readouterr().out
 
+
 def test_scenario_runs_the_scenario_and_in_lockstep_the_controller_pairs_its_commands(tmp_path):
     from hopper_bringup.cli import scenario_args
 

@@ -377,7 +377,6 @@ def test_a_bad_learning_path_stops_the_scheduler_at_start_with_one_line(tmp_path
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
-
 @pytest.mark.parametrize("params, problem", [
     ([], "policy table_bandit needs bandit_file"),
     (["-p", "bandit_file:={tmp}/no_such_bandit.npz"], "no such table bandit file"),
@@ -394,6 +393,7 @@ def test_a_table_bandit_without_readable_tables_stops_the_scheduler_at_start_wit
     assert run.returncode == 2, run.stderr
     assert run.stderr.strip().count("\n") == 0 and problem in run.stderr, run.stderr
     assert list(tmp_path.iterdir()) == []  # nothing written
+
 
 def test_an_answer_sent_before_the_simulation_matched_is_sent_again_when_it_does():
     """Discovery is not symmetric in time: a state can reach the controller before the controller's command

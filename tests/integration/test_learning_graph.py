@@ -234,6 +234,7 @@ def test_hopper_launch_bandit_learns_ground_s_tables_and_a_second_launch_resumes
         assert ModeTableBandit.load(checkpoint).episodes == launched  # saved after every episode
     assert "training continues from start 1" in output  # the second launch plays the next training episode
 
+
 def test_a_diverging_learner_stops_the_graph_with_one_line_and_leaves_its_checkpoint_as_it_was(tmp_path):
     """A checkpoint whose Q_i are already huge (finite: a valid file) resumed with an update that overshoots
     (alpha 1000, no step cap): within a few bounds an update would overflow. The scheduler refuses it, says why
@@ -288,6 +289,7 @@ def episodes_learned(overrides: dict, episodes: int, checkpoint: Path, load) -> 
         observer.wait_for(lambda: checkpoint.exists() and load(checkpoint).episodes >= episodes, 30,
                           "the checkpoint of the last episode")
     return graph.output, bounds, beliefs  # the output after the graph stopped: its shutdown's too
+
 
 def test_the_retune_policy_keeps_one_vector_per_episode_learns_as_in_process_and_checkpoints(tmp_path):
     short = Scenario("short", seed=3, duration_s=4.0, command_speed=(0.2, 0.5), tilt_sd_deg=4.0)  # >= 7 bounds
@@ -367,4 +369,3 @@ def test_the_table_bandit_plays_a_table_per_episode_learns_as_in_process_and_che
     assert {Gains.from_array(t[t[:, 4] == 1][0, :3]) for t in beliefs} == \
         {b.gains for b in bounds if b.bound > 0 or b.done}
     assert not any("Traceback" in line for line in output)
-

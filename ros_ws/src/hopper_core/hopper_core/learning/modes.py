@@ -196,4 +196,3 @@ def modes_from_arrays(path: Path, data: dict[str, np.ndarray]) -> ModeSchedule:
         return ModeSchedule(tests_from_arrays(data), data["table"])
     except (ValueError, TypeError) as exc:
         raise QFileError(f"{path}: {exc}") from None
-

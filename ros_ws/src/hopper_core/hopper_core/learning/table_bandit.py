@@ -13,7 +13,6 @@ Gaussian Thompson sampling (Thompson 1933; Russo et al. 2018): each table's mean
 the known noise ``noise_sd``; each episode plays the table of the largest draw, seeded by (seed, episodes learned).
 """
 
-
 from __future__ import annotations
 
 from collections.abc import Sequence
